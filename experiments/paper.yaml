@@ -8,6 +8,7 @@ seed: 2023
 world:
   hall_m: [10.0, 15.0, 5.0]
   layout: paper
+  island_faces: y
   rack_width_m: 1.5
   rack_depth_m: 0.5
   rack_height_m: 2.0
@@ -21,7 +22,7 @@ flights:
   samples: 11703
   step_m: 0.05
   yaw_step_deg: 5.0
-  altitude_m: [1.0, 2.5]
+  altitude_m: [1.0, 3.0]
   clearance_m: 0.3
   max_steps: 5000
   oscillation:
@@ -31,14 +32,14 @@ flights:
     correlation: 0.8
     tilt_deg: 3.0
 camera:
-  resolution_px: [640, 480]
-  hfov_deg: 70.0
+  resolution_px: [320, 240]
+  hfov_deg: 82.0
   mount_pitch_deg: 0.0
   observation: projected
-  min_side_px: 12.0
+  min_side_px: 10.0
   max_incidence_deg: 75.0
   border_px: 3.0
-  pixel_noise_px: 0.0
+  pixel_noise_px: 1.0
   dropout: 0.0
 features:
   encoding: paper

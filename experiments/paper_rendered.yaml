@@ -13,6 +13,7 @@ seed: 2023
 world:
   hall_m: [10.0, 15.0, 5.0]
   layout: paper
+  island_faces: y
   rack_width_m: 1.5
   rack_depth_m: 0.5
   rack_height_m: 2.0
@@ -26,7 +27,7 @@ flights:
   samples: 11703
   step_m: 0.05
   yaw_step_deg: 5.0
-  altitude_m: [1.0, 2.5]
+  altitude_m: [1.0, 3.0]
   clearance_m: 0.3
   max_steps: 5000
   oscillation:
@@ -36,8 +37,8 @@ flights:
     correlation: 0.8
     tilt_deg: 3.0
 camera:
-  resolution_px: [640, 480]
-  hfov_deg: 70.0
+  resolution_px: [320, 240]
+  hfov_deg: 82.0
   mount_pitch_deg: 0.0
   observation: rendered
   border_px: 3.0
@@ -54,7 +55,16 @@ protocol:
   cv_folds: 5
 targets: [x, y, z, yaw]
 models:
+  # The five families at their reference defaults, plus AdaBoost over full-depth
+  # trees: the variant that matches the paper's AdaBoost row (paper_tables/errata.md).
+  - model: adaboost
+  - model: adaboost
+    name: adaboost_full_depth
+    max_depth: null
+  - model: mlp
   - model: knn
+  - model: random_forest
+  - model: xgboost
 outputs:
   dir: results
   predictions: true

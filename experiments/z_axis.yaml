@@ -5,4 +5,13 @@ name: z_axis
 seed: 2023
 targets: [z]
 models:
+  # The five families at their reference defaults, plus AdaBoost over full-depth
+  # trees: the variant that matches the paper's AdaBoost row (paper_tables/errata.md).
+  - model: adaboost
+  - model: adaboost
+    name: adaboost_full_depth
+    max_depth: null
+  - model: mlp
   - model: knn
+  - model: random_forest
+  - model: xgboost

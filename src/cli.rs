@@ -70,7 +70,7 @@ enum Cmd {
     /// Run every setting of a parameter sweep and record R² per setting
     /// (results/<name>/sweep.csv and sweep.md).
     Sweep {
-        /// Sweep YAML (see src/sweep.rs; e.g. experiments/sweeps/calibration.yaml).
+        /// Sweep YAML (see src/sweep.rs; e.g. experiments/sweeps/calibration_2.yaml).
         file: PathBuf,
         /// Results root.
         #[arg(long, value_name = "DIR", default_value = "results")]

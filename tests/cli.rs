@@ -31,7 +31,7 @@ fn experiment_writes_the_documented_results() {
     assert_eq!(rec.results[0].cv.len(), 2);
     assert_eq!(rec.config["seed"], 11);
     assert_eq!(rec.config["source"]["simulate"]["flights"]["samples"], 500, "validated config with defaults is recorded");
-    assert_eq!(rec.config["source"]["simulate"]["camera"]["hfov_deg"], 70.0);
+    assert_eq!(rec.config["source"]["simulate"]["camera"]["hfov_deg"], vfmbench::config::defaults::HFOV_DEG);
     let preds = std::fs::read_to_string(dir.join("predictions.csv")).unwrap();
     let header = preds.lines().next().unwrap();
     assert!(header.starts_with("row,flight,step,x_true,x_knn,x_knn_distance,y_true"), "{header}");

@@ -27,6 +27,22 @@ use raw::*;
 
 use crate::models::registry::{check_entries, ModelEntry};
 
+/// Configurations pinned for unit tests whose hand-placed geometry was written
+/// against them (centre row facing x, a 640×480 / 70° camera, noise-free
+/// corners), so that recalibrating the defaults does not move a test's marker.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::{CameraConfig, IslandFaces, WorldConfig};
+
+    pub fn world() -> WorldConfig {
+        WorldConfig { island_faces: IslandFaces::X, ..WorldConfig::default() }
+    }
+
+    pub fn camera() -> CameraConfig {
+        CameraConfig { resolution_px: [640, 480], hfov_deg: 70.0, min_side_px: 12.0, pixel_noise_px: 0.0, ..CameraConfig::default() }
+    }
+}
+
 /// Defaults and where they come from. "§" = a section of Ekici et al., Drones 2023, 7(1):3.
 pub mod defaults {
     /// Arbitrary but fixed: the paper's year.
@@ -36,8 +52,9 @@ pub mod defaults {
     /// Rack footprint along its face. Not given by the paper; chosen so the 27
     /// racks of §2.1 fit around the walls and in the centre with ≥ 1 m aisles.
     pub const RACK_WIDTH_M: f64 = 1.5;
-    /// Centre row orientation: not given by the paper; see docs/calibration.md.
-    pub const ISLAND_FACES: super::IslandFaces = super::IslandFaces::X;
+    /// Centre row orientation: not given by the paper (Figure 1 is too coarse to
+    /// tell); `y` came out of the calibration sweep, see docs/calibration.md.
+    pub const ISLAND_FACES: super::IslandFaces = super::IslandFaces::Y;
     /// Rack depth (front to back): a typical shelving depth; not given by the paper.
     pub const RACK_DEPTH_M: f64 = 0.5;
     /// Rack height: a typical 2-level shelving height; not given by the paper.
@@ -62,8 +79,10 @@ pub mod defaults {
     pub const STEP_M: f64 = 0.05;
     /// §2.1: "The yaw angle of the drone at each step was also set to 5°".
     pub const YAW_STEP_DEG: f64 = 5.0;
-    /// Flight altitude band. Not given by the paper; see docs/calibration.md.
-    pub const ALTITUDE_M: [f64; 2] = [1.0, 2.5];
+    /// Flight altitude band: §2.1 says only "random ... heights". 1–3 m keeps the
+    /// drone between the lower shelves and above the 2 m racks; chosen by the
+    /// calibration sweep (docs/calibration.md).
+    pub const ALTITUDE_M: [f64; 2] = [1.0, 3.0];
     /// Distance the flight planner keeps from racks and walls: about a small
     /// quadrotor's radius plus a margin.
     pub const CLEARANCE_M: f64 = 0.3;
@@ -82,19 +101,26 @@ pub mod defaults {
     /// movements"): a multirotor tilts into the direction it moves.
     pub const TILT_DEG: f64 = 3.0;
 
-    /// A common small-drone camera stream resolution.
-    pub const RESOLUTION_PX: [u32; 2] = [640, 480];
-    /// Horizontal field of view of a small drone camera.
-    pub const HFOV_DEG: f64 = 70.0;
+    /// QVGA, the resolution of a low-cost simulated vision sensor (the paper does
+    /// not give one); chosen by the calibration sweep (docs/calibration.md).
+    pub const RESOLUTION_PX: [u32; 2] = [320, 240];
+    /// Horizontal field of view: 82°, that of a DJI Tello-class small drone camera
+    /// (82.6°); chosen by the calibration sweep (docs/calibration.md).
+    pub const HFOV_DEG: f64 = 82.0;
     /// Camera mount pitch (negative looks down). Forward-looking by default.
     pub const MOUNT_PITCH_DEG: f64 = 0.0;
-    /// Smallest marker side (px) counted as detected: ~1.5 px per cell of the
-    /// 8×8-cell marker, about where OpenCV's bit reading starts to fail.
-    pub const MIN_SIDE_PX: f64 = 12.0;
+    /// Smallest marker side (px) counted as detected: 1.25 px per cell of the
+    /// 8×8-cell marker, about where OpenCV's bit reading starts to fail; chosen
+    /// by the calibration sweep (docs/calibration.md).
+    pub const MIN_SIDE_PX: f64 = 10.0;
     /// Markers seen more obliquely than this are not detected.
     pub const MAX_INCIDENCE_DEG: f64 = 75.0;
     /// OpenCV `minDistanceToBorder` = 3 px: corners closer to the image edge are rejected.
     pub const BORDER_PX: f64 = 3.0;
+    /// Gaussian corner noise (1σ, px): about the sub-pixel jitter of a detector
+    /// without corner refinement on a small, low-resolution marker; chosen by the
+    /// calibration sweep (docs/calibration.md).
+    pub const PIXEL_NOISE_PX: f64 = 1.0;
 
     /// Value of `m{id}_cx`, `m{id}_cy`, `m{id}_area` for a marker not seen. The
     /// paper does not say; 0 is what a zero-initialised feature row holds.
@@ -387,7 +413,7 @@ impl Default for CameraConfig {
             min_side_px: d::MIN_SIDE_PX,
             max_incidence_deg: d::MAX_INCIDENCE_DEG,
             border_px: d::BORDER_PX,
-            pixel_noise_px: 0.0,
+            pixel_noise_px: d::PIXEL_NOISE_PX,
             dropout: 0.0,
             blur_sigma_px: 0.0,
             sensor_noise_grey: 0.0,
@@ -786,7 +812,7 @@ fn check_camera(raw: Option<&RawCamera>, ck: &Checker) -> Result<CameraConfig, C
     let max_incidence_deg =
         ck.f64_in("camera.max_incidence_deg", &r.max_incidence_deg, d::MAX_INCIDENCE_DEG, Interval::new(Bound::Excl(0.0), Bound::Incl(90.0)))?;
     let border_px = ck.f64_in("camera.border_px", &r.border_px, d::BORDER_PX, Interval::closed(0.0, 1000.0))?;
-    let pixel_noise_px = ck.f64_in("camera.pixel_noise_px", &r.pixel_noise_px, 0.0, Interval::closed(0.0, 100.0))?;
+    let pixel_noise_px = ck.f64_in("camera.pixel_noise_px", &r.pixel_noise_px, d::PIXEL_NOISE_PX, Interval::closed(0.0, 100.0))?;
     let dropout = ck.f64_in("camera.dropout", &r.dropout, 0.0, Interval::new(Bound::Incl(0.0), Bound::Excl(1.0)))?;
     let blur_sigma_px = ck.f64_in("camera.blur_sigma_px", &r.blur_sigma_px, 0.0, Interval::closed(0.0, 20.0))?;
     let sensor_noise_grey = ck.f64_in("camera.sensor_noise_grey", &r.sensor_noise_grey, 0.0, Interval::closed(0.0, 128.0))?;

@@ -615,11 +615,11 @@ pub fn render_frame(world: &Warehouse, camera: &Camera, pose: &Pose, opts: &Rend
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{CameraConfig, WorldConfig};
+    use crate::config::CameraConfig;
     use crate::rng::SeedTree;
 
     fn world() -> Warehouse {
-        Warehouse::build(&WorldConfig::default(), &mut SeedTree::new(1).stream("world")).unwrap()
+        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
     }
 
     fn facing_pose(w: &Warehouse, id: usize, dist: f64) -> Pose {
@@ -632,7 +632,7 @@ mod tests {
     #[test]
     fn marker_straight_ahead_is_drawn_where_it_projects() {
         let w = world();
-        let cam = Camera::new(&CameraConfig::default());
+        let cam = Camera::new(&crate::config::fixtures::camera());
         let r = Renderer::new(&w, &cam, RenderOptions::default());
         let pose = facing_pose(&w, 22, 1.5);
         let (img, truth) = r.render_gray(&pose, &mut SeedTree::new(0).stream("n"));
@@ -651,7 +651,7 @@ mod tests {
     #[test]
     fn marker_behind_a_rack_is_hidden_in_the_image_and_the_truth() {
         let w = world();
-        let cam = Camera::new(&CameraConfig::default());
+        let cam = Camera::new(&crate::config::fixtures::camera());
         let r = Renderer::new(&w, &cam, RenderOptions::default());
         // As in `projected`: marker 17 on the west wall, the island in between.
         let m = &w.markers[17];
@@ -671,7 +671,7 @@ mod tests {
     #[test]
     fn rendering_is_deterministic_and_noise_follows_the_stream() {
         let w = world();
-        let cam = Camera::new(&CameraConfig { resolution_px: [160, 120], ..CameraConfig::default() });
+        let cam = Camera::new(&CameraConfig { resolution_px: [160, 120], ..crate::config::fixtures::camera() });
         let pose = facing_pose(&w, 5, 2.0);
         let opts = RenderOptions { sensor: SensorNoise { blur_sigma_px: 0.8, noise_sigma: 4.0 }, ..RenderOptions::default() };
         let (a, ta) = render_frame(&w, &cam, &pose, &opts, &mut SeedTree::new(3).stream("n"));

@@ -284,7 +284,7 @@ mod tests {
     }
 
     fn world() -> Warehouse {
-        Warehouse::build(&crate::config::WorldConfig::default(), &mut SeedTree::new(1).stream("world")).unwrap()
+        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
     }
 
     #[test]
@@ -309,7 +309,8 @@ mod tests {
             for fr in &f.frames {
                 assert!(w.is_free(&fr.pose.position, 0.3 - 1e-9), "flight {} step {} inside clearance", f.id, fr.step);
                 let z = fr.pose.position.z;
-                assert!((1.0 - 1e-9..=2.5 + 1e-9).contains(&z));
+                let [lo, hi] = cfg.altitude_m;
+                assert!((lo - 1e-9..=hi + 1e-9).contains(&z));
             }
         }
         assert_eq!(reached, 8, "every flight reaches its stop point");

@@ -371,7 +371,7 @@ mod tests {
     use crate::rng::SeedTree;
 
     fn default_world() -> WorldConfig {
-        WorldConfig::default()
+        crate::config::fixtures::world()
     }
 
     fn build() -> Warehouse {
@@ -473,7 +473,7 @@ mod tests {
 
     #[test]
     fn island_can_face_y() {
-        let cfg = WorldConfig { island_faces: IslandFaces::Y, ..WorldConfig::default() };
+        let cfg = WorldConfig { island_faces: IslandFaces::Y, ..default_world() };
         let w = Warehouse::build(&cfg, &mut SeedTree::new(1).stream("world")).unwrap();
         let f: Vec<f64> = w.racks[21..].iter().map(|r| r.facing_deg).collect();
         assert_eq!(f, [270.0, 270.0, 270.0, 90.0, 90.0, 90.0]);
@@ -481,7 +481,7 @@ mod tests {
         assert!(w.racks[24].center_xy[0] > w.racks[26].center_xy[0], "north faces east → west");
         assert!((w.racks[21].center_xy[1] - 7.25).abs() < 1e-12 && (w.racks[24].center_xy[1] - 7.75).abs() < 1e-12);
         // The wall racks do not move.
-        let x = Warehouse::build(&WorldConfig::default(), &mut SeedTree::new(1).stream("world")).unwrap();
+        let x = Warehouse::build(&default_world(), &mut SeedTree::new(1).stream("world")).unwrap();
         assert_eq!(w.racks[..21], x.racks[..21]);
     }
 

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::score::Score;
 use super::{Detector, DetectorParams, Dictionary};
-use crate::config::{CameraConfig, FlightConfig, WorldConfig};
+use crate::config::FlightConfig;
 use crate::observe::render::{RenderOptions, Renderer, SensorNoise};
 use crate::observe::Detection;
 use crate::rng::SeedTree;
@@ -94,8 +94,8 @@ struct Sample {
 /// none, if `empty`), until `n` frames.
 fn sample_frames(seed: u64, n: usize, stride: usize, empty: bool, opts: RenderOptions) -> Sample {
     let seeds = SeedTree::new(seed);
-    let world = Warehouse::build(&WorldConfig::default(), &mut seeds.stream("sim/world")).expect("default world");
-    let camera = Camera::new(&CameraConfig::default());
+    let world = Warehouse::build(&crate::config::fixtures::world(), &mut seeds.stream("sim/world")).expect("default world");
+    let camera = Camera::new(&crate::config::fixtures::camera());
     let renderer = Renderer::new(&world, &camera, opts);
     let fc = FlightConfig::default();
     let mut poses = Vec::new();
@@ -158,7 +158,7 @@ fn noise_and_blur_degrade_recall_smoothly_without_wrong_ids() {
     let mut figures = Vec::new();
     for (blur, noise) in [(0.0, 0.0), (0.5, 2.0), (1.0, 5.0), (1.5, 10.0), (2.5, 20.0)] {
         let opts = RenderOptions { sensor: SensorNoise { blur_sigma_px: blur, noise_sigma: noise }, ..RenderOptions::default() };
-        let sample = Sample { renderer: Renderer::new(&world_default(11), &Camera::new(&CameraConfig::default()), opts), poses: base.poses.clone() };
+        let sample = Sample { renderer: Renderer::new(&world_default(11), &Camera::new(&crate::config::fixtures::camera()), opts), poses: base.poses.clone() };
         let s = score(&sample, &det, 5);
         assert_eq!(s.wrong, 0, "blur {blur} noise {noise}: {}", s.report());
         figures.push((blur, noise, s.recall_from(0.0).2, s.recall_from(20.0).2));
@@ -172,7 +172,7 @@ fn noise_and_blur_degrade_recall_smoothly_without_wrong_ids() {
 }
 
 fn world_default(seed: u64) -> Warehouse {
-    Warehouse::build(&WorldConfig::default(), &mut SeedTree::new(seed).stream("sim/world")).expect("default world")
+    Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(seed).stream("sim/world")).expect("default world")
 }
 
 #[test]
