@@ -26,3 +26,12 @@ pub fn paper_data(target: Target) -> Data {
     let y = d.target(target);
     Data { train: scaler.transform(&train), test: scaler.transform(&test), y_train: split.train.iter().map(|&i| y[i]).collect() }
 }
+
+/// The models the benchmarks time: every family at its defaults, plus AdaBoost
+/// over full-depth trees (the variant that matches the paper's AdaBoost row).
+pub fn bench_models() -> Vec<(String, vfmbench::models::ModelParams)> {
+    use vfmbench::models::{adaboost::AdaBoostParams, ModelParams, FAMILIES};
+    let mut v: Vec<(String, ModelParams)> = FAMILIES.iter().map(|f| (f.to_string(), ModelParams::default_for(f).expect("listed family"))).collect();
+    v.push(("adaboost_full_depth".into(), ModelParams::AdaBoost(AdaBoostParams { max_depth: None, ..Default::default() })));
+    v
+}

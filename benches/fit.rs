@@ -6,7 +6,6 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use vfmbench::config::Target;
-use vfmbench::models::{ModelParams, FAMILIES};
 
 #[allow(dead_code)] // each bench uses part of the shared set-up
 mod common;
@@ -15,9 +14,8 @@ fn bench_fit(c: &mut Criterion) {
     let d = common::paper_data(Target::X);
     let mut g = c.benchmark_group("fit");
     g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_secs(1));
-    for family in FAMILIES {
-        let params = ModelParams::default_for(family).expect("listed family");
-        g.bench_function(BenchmarkId::new("train_8778", family), |b| b.iter(|| black_box(params.fit(&d.train, &d.y_train, 1).expect("fits"))));
+    for (name, params) in common::bench_models() {
+        g.bench_function(BenchmarkId::new("train_8778", &name), |b| b.iter(|| black_box(params.fit(&d.train, &d.y_train, 1).expect("fits"))));
     }
     g.finish();
 }

@@ -137,14 +137,21 @@ impl KnnModel {
             }
         }
         mean.iter_mut().for_each(|m| *m /= n as f64);
-        let mut train = x.as_slice().to_vec();
-        for r in train.chunks_exact_mut(p) {
-            for (v, m) in r.iter_mut().zip(&mean) {
-                *v -= m;
-            }
-        }
-        let train32: Vec<f32> = train.iter().map(|&v| v as f32).collect();
-        let norms32: Vec<f32> = train32.chunks_exact(p).map(|r| r.iter().map(|v| v * v).sum()).collect();
+        // One pass per row (rows in parallel; each row's values do not depend on
+        // the split, so the model is identical for any thread count): centre,
+        // round to f32, and take the f32 norm.
+        let (mut train, mut train32, mut norms32) = (vec![0.0f64; n * p], vec![0.0f32; n * p], vec![0.0f32; n]);
+        train.par_chunks_mut(p).zip(train32.par_chunks_mut(p)).zip(norms32.par_iter_mut()).zip(x.as_slice().par_chunks(p)).for_each(
+            |(((t, t32), nrm), src)| {
+                let mut acc = 0.0f32;
+                for (((t, t32), v), m) in t.iter_mut().zip(t32.iter_mut()).zip(src).zip(&mean) {
+                    *t = v - m;
+                    *t32 = *t as f32;
+                    acc += *t32 * *t32;
+                }
+                *nrm = acc;
+            },
+        );
         let max_norm2 = norms32.iter().fold(0.0f64, |a, &b| a.max(b as f64));
         KnnModel { params, n, p, mean, train, train32, norms32, max_norm2, y: y.to_vec() }
     }
