@@ -45,6 +45,10 @@ enum Cmd {
         /// Results root (overrides `outputs.dir`).
         #[arg(long, value_name = "DIR")]
         results: Option<PathBuf>,
+        /// Do not write report.md, report.csv and plots/ after the run (the same
+        /// as `vfmbench report` with the built-in tolerances).
+        #[arg(long)]
+        no_report: bool,
     },
     /// Set a run beside the paper's tables: write report.md, report.csv and plots/
     /// into its results folder (reads results only; never re-runs models).
@@ -131,7 +135,7 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting up the thread pool")?;
     }
     match cli.cmd {
-        Cmd::Experiment { file, results } => cmd_experiment(&file, results, cli.quiet),
+        Cmd::Experiment { file, results, no_report } => cmd_experiment(&file, results, !no_report, cli.quiet),
         Cmd::Simulate { file, out } => cmd_simulate(&file, out, cli.quiet),
         Cmd::Report { dir, tolerances, baseline } => cmd_report(&dir, tolerances.as_deref(), baseline.as_deref()),
         Cmd::Sweep { file, results } => cmd_sweep(&file, &results, cli.quiet),
@@ -229,7 +233,7 @@ fn cmd_simulate(file: &str, out: Option<PathBuf>, quiet: bool) -> Result<ExitCod
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_experiment(file: &str, results: Option<PathBuf>, quiet: bool) -> Result<ExitCode> {
+fn cmd_experiment(file: &str, results: Option<PathBuf>, with_report: bool, quiet: bool) -> Result<ExitCode> {
     let mut exp = load_experiment(file)?;
     if let Some(r) = results {
         exp.outputs.dir = r;
@@ -247,6 +251,16 @@ fn cmd_experiment(file: &str, results: Option<PathBuf>, quiet: bool) -> Result<E
     crate::report::write_run(&dir, &out.record, preds).with_context(|| format!("writing results to {}", dir.display()))?;
     print_summary(&out.record);
     println!("results: {}", dir.display());
+    if with_report {
+        // The run itself is complete and on disk; a report that cannot be written
+        // is said, and `vfmbench report` can retry it.
+        let tol = report::build::load_tolerances(None).map_err(anyhow::Error::msg)?;
+        match report::build::write_report(&dir, &tol, None) {
+            Ok(w) if w.failures.is_empty() => println!("report: {} — every compared R² is within tolerance", dir.join("report.md").display()),
+            Ok(w) => println!("report: {} — {} cell(s) outside tolerance or missing", dir.join("report.md").display(), w.failures.len()),
+            Err(e) => eprintln!("warning: report not written: {e}"),
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }
 

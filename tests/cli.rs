@@ -36,6 +36,10 @@ fn experiment_writes_the_documented_results() {
     let header = preds.lines().next().unwrap();
     assert!(header.starts_with("row,flight,step,x_true,x_knn,x_knn_distance,y_true"), "{header}");
     assert_eq!(preds.lines().count(), 126);
+    // The report is written with the run (as `vfmbench report` would).
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("## Table 2 — x") && dir.join("report.csv").exists() && dir.join("plots/r2_vs_paper.png").exists());
+    assert!(stdout.contains("report: "), "{stdout}");
     // No temporary folders left behind.
     let names: Vec<String> = std::fs::read_dir(tmp.path().join("results")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["smoke"]);
@@ -161,4 +165,15 @@ fn render_then_detect_finds_the_rendered_markers() {
     let err = text(&out.stderr);
     assert!(err.contains("missing.png: cannot read the image"), "{err}");
     assert!(text(&out.stdout).contains("r/frame_00000.png:"), "the readable image is still reported");
+}
+
+#[test]
+fn experiment_no_report_writes_the_run_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke = fixture("smoke.yaml");
+    let out = run_in(tmp.path(), &["-q", "experiment", smoke.to_str().unwrap(), "--no-report"]);
+    assert!(out.status.success(), "stderr: {}", text(&out.stderr));
+    let dir = tmp.path().join("results/smoke");
+    assert!(dir.join("metrics.csv").exists() && dir.join("run.json").exists());
+    assert!(!dir.join("report.md").exists() && !dir.join("plots").exists());
 }
