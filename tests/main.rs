@@ -6,6 +6,7 @@ mod determinism;
 mod malformed;
 mod parity;
 mod report;
+mod shipped;
 
 pub mod util {
     use std::path::{Path, PathBuf};

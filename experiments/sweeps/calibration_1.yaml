@@ -1,6 +1,6 @@
 # Calibration sweep, round 1 (docs/calibration.md): camera resolution, field of
 # view, detection threshold, altitude band and corner noise, with the centre row
-# facing x (the default before this sweep). 108 settings, ~25 s each on 2 cores.
+# facing x (the default before this sweep). 108 settings (38 cannot reach 11,703 frames and stop early), ~10 s each on 2 cores.
 #   vfmbench sweep experiments/sweeps/calibration_1.yaml
 name: calibration_1
 base: calibration_base.yaml

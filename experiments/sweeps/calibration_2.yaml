@@ -1,6 +1,6 @@
 # Calibration sweep, round 2 (docs/calibration.md): around round 1's best
 # settings, adding the centre row's orientation and stronger corner noise.
-# 64 settings, ~25 s each on 2 cores.
+# 64 settings, ~10 s each on 2 cores.
 #   vfmbench sweep experiments/sweeps/calibration_2.yaml
 name: calibration_2
 base: calibration_base.yaml

@@ -1,0 +1,50 @@
+//! The shipped experiment and sweep files: every one validates, and
+//! `experiments/paper.yaml` — which claims to write every key at its default —
+//! really is the defaults (so recalibrating a default cannot leave it behind).
+
+use std::path::{Path, PathBuf};
+
+use vfmbench::config::{self, FeatureConfig, ProtocolConfig, SimConfig, Source};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf()
+}
+
+fn yaml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "yaml")).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_shipped_experiment_validates() {
+    let files = yaml_files(&root().join("experiments"));
+    assert!(files.len() >= 6, "{files:?}");
+    for f in files {
+        let exp = config::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert_eq!(exp.name, f.file_stem().unwrap().to_string_lossy(), "{}: name matches the file", f.display());
+    }
+}
+
+#[test]
+fn every_shipped_sweep_validates_every_setting() {
+    let dir = root().join("experiments/sweeps");
+    let sweeps: Vec<PathBuf> = yaml_files(&dir).into_iter().filter(|p| !p.ends_with("calibration_base.yaml")).collect();
+    assert!(sweeps.len() >= 3, "{sweeps:?}");
+    config::load(&dir.join("calibration_base.yaml")).expect("the sweeps' base experiment validates");
+    for f in sweeps {
+        let s = vfmbench::sweep::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert!(!s.settings.is_empty(), "{}", f.display());
+    }
+}
+
+#[test]
+fn paper_yaml_is_the_defaults() {
+    let exp = config::load(&root().join("experiments/paper.yaml")).unwrap();
+    let Source::Simulate(sim) = &exp.source else { panic!("paper.yaml simulates") };
+    let defaults = SimConfig { world: Default::default(), flights: Default::default(), camera: Default::default() };
+    assert_eq!(**sim, defaults, "experiments/paper.yaml's world/flights/camera differ from src/config defaults");
+    assert_eq!(exp.features, FeatureConfig::default());
+    assert_eq!(exp.protocol, ProtocolConfig::default());
+    assert_eq!(exp.seed, config::defaults::SEED);
+}
