@@ -15,6 +15,27 @@ pub mod projected;
 pub mod render;
 pub mod rendered;
 
+/// Scenes shared by the observation tests: the pinned test warehouse and a pose
+/// looking straight at a marker.
+#[cfg(test)]
+pub(crate) mod test_scene {
+    use crate::rng::SeedTree;
+    use crate::sim::geometry::{Pose, Pt3};
+    use crate::sim::Warehouse;
+
+    pub fn world() -> Warehouse {
+        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).expect("test world")
+    }
+
+    /// A pose `dist` metres in front of marker `id`, at its height, looking at it.
+    pub fn facing_pose(w: &Warehouse, id: usize, dist: f64) -> Pose {
+        let m = &w.markers[id];
+        let p = m.center + m.normal * dist;
+        let yaw = (-m.normal.y).atan2(-m.normal.x);
+        Pose::level(Pt3::new(p.x, p.y, m.center.z), yaw)
+    }
+}
+
 pub use projected::ProjectedObserver;
 pub use rendered::RenderedObserver;
 

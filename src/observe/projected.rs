@@ -76,17 +76,7 @@ mod tests {
     use crate::rng::SeedTree;
     use crate::sim::geometry::{Pt3, Vec3};
 
-    fn world() -> Warehouse {
-        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
-    }
-
-    /// A pose `dist` metres in front of marker `id`, at its height, looking at it.
-    fn facing_pose(w: &Warehouse, id: usize, dist: f64) -> Pose {
-        let m = &w.markers[id];
-        let p = m.center + m.normal * dist;
-        let yaw = (-m.normal.y).atan2(-m.normal.x);
-        Pose::level(Pt3::new(p.x, p.y, m.center.z), yaw)
-    }
+    use crate::observe::test_scene::{facing_pose, world};
 
     fn rng() -> StreamRng {
         SeedTree::new(0).stream("obs")

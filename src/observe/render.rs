@@ -618,16 +618,7 @@ mod tests {
     use crate::config::CameraConfig;
     use crate::rng::SeedTree;
 
-    fn world() -> Warehouse {
-        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
-    }
-
-    fn facing_pose(w: &Warehouse, id: usize, dist: f64) -> Pose {
-        let m = &w.markers[id];
-        let p = m.center + m.normal * dist;
-        let yaw = (-m.normal.y).atan2(-m.normal.x);
-        Pose::level(Pt3::new(p.x, p.y, m.center.z), yaw)
-    }
+    use crate::observe::test_scene::{facing_pose, world};
 
     #[test]
     fn marker_straight_ahead_is_drawn_where_it_projects() {
