@@ -5,12 +5,16 @@
 //! models run on their input. Must not: know what the columns mean (that is
 //! `dataset`'s job) or do any I/O.
 
-/// Row-major matrix of `rows × cols` values.
+use std::sync::Arc;
+
+/// Row-major matrix of `rows × cols` values. The storage is shared: `clone` is
+/// O(1) (a model that keeps its training rows, as k-NN does, costs no copy), and
+/// the mutating accessors copy first if the storage is shared (copy-on-write).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Matrix {
     rows: usize,
     cols: usize,
-    data: Vec<f64>,
+    data: Arc<Vec<f64>>,
 }
 
 /// Where a non-finite value sits in a matrix.
@@ -26,11 +30,11 @@ impl Matrix {
     /// mismatch here is a programming error, never an input error.
     pub fn from_vec(rows: usize, cols: usize, data: Vec<f64>) -> Self {
         assert_eq!(data.len(), rows * cols, "Matrix::from_vec: {rows}x{cols} needs {} values, got {}", rows * cols, data.len());
-        Self { rows, cols, data }
+        Self { rows, cols, data: Arc::new(data) }
     }
 
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self { rows, cols, data: vec![0.0; rows * cols] }
+        Self { rows, cols, data: Arc::new(vec![0.0; rows * cols]) }
     }
 
     /// A matrix from equal-length rows. Panics on ragged input (programming error).
@@ -41,7 +45,7 @@ impl Matrix {
             assert_eq!(r.as_ref().len(), cols, "Matrix::from_rows: ragged rows");
             data.extend_from_slice(r.as_ref());
         }
-        Self { rows: rows.len(), cols, data }
+        Self { rows: rows.len(), cols, data: Arc::new(data) }
     }
 
     #[inline]
@@ -61,7 +65,8 @@ impl Matrix {
 
     #[inline]
     pub fn row_mut(&mut self, i: usize) -> &mut [f64] {
-        &mut self.data[i * self.cols..(i + 1) * self.cols]
+        let c = self.cols;
+        &mut Arc::make_mut(&mut self.data)[i * c..(i + 1) * c]
     }
 
     #[inline]
@@ -71,7 +76,8 @@ impl Matrix {
 
     #[inline]
     pub fn set(&mut self, i: usize, j: usize, v: f64) {
-        self.data[i * self.cols + j] = v;
+        let c = self.cols;
+        Arc::make_mut(&mut self.data)[i * c + j] = v;
     }
 
     pub fn as_slice(&self) -> &[f64] {
@@ -79,11 +85,11 @@ impl Matrix {
     }
 
     pub fn as_mut_slice(&mut self) -> &mut [f64] {
-        &mut self.data
+        Arc::make_mut(&mut self.data).as_mut_slice()
     }
 
     pub fn into_vec(self) -> Vec<f64> {
-        self.data
+        Arc::unwrap_or_clone(self.data)
     }
 
     pub fn iter_rows(&self) -> impl ExactSizeIterator<Item = &[f64]> + '_ {
@@ -97,7 +103,7 @@ impl Matrix {
         for &i in idx {
             data.extend_from_slice(self.row(i));
         }
-        Matrix { rows: idx.len(), cols: self.cols, data }
+        Matrix { rows: idx.len(), cols: self.cols, data: Arc::new(data) }
     }
 
     /// Column `j` copied out.

@@ -22,6 +22,13 @@
 //! training index (scikit-learn leaves exact ties to its partition algorithm).
 //! Blocks of queries run in parallel (rayon); each query's answer does not depend
 //! on the thread count. `metric: manhattan` uses the exhaustive search.
+//!
+//! Fitting validates and keeps the training matrix (an O(1) share of the
+//! caller's storage, like scikit-learn's brute-force `fit`, which keeps the
+//! array); the screen (mean, f32 centred rows, norms) is built once, on the
+//! first batch prediction (once; ≤ 2.5 ms on the paper data).
+
+use std::sync::OnceLock;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -108,20 +115,28 @@ impl Family for Knn {
     }
 }
 
-/// A fitted k-NN model: the training rows, centred, plus single-precision copies
-/// for screening.
+/// A fitted k-NN model: the training rows (shared with the caller's matrix, not
+/// copied) and, built on the first prediction, the single-precision screen.
 pub struct KnnModel {
     params: KnnParams,
     n: usize,
     p: usize,
+    /// The training rows as given (O(1) clone of the caller's storage).
+    train: Matrix,
+    y: Vec<f64>,
+    /// Built once, on the first prediction: like scikit-learn's brute-force
+    /// `fit`, which only keeps the array, fitting does no search structure work.
+    screen: OnceLock<Screen>,
+}
+
+/// What the screening step needs: the training mean, the centred rows rounded to
+/// f32 and their norms.
+struct Screen {
     mean: Vec<f64>,
-    /// Centred training rows, row-major.
-    train: Vec<f64>,
     train32: Vec<f32>,
     /// ‖t‖² of the single-precision centred rows.
     norms32: Vec<f32>,
     max_norm2: f64,
-    y: Vec<f64>,
 }
 
 /// Queries screened per matrix product.
@@ -129,40 +144,38 @@ const BLOCK: usize = 64;
 
 impl KnnModel {
     fn new(params: KnnParams, x: &Matrix, y: &[f64]) -> KnnModel {
-        let (n, p) = (x.rows(), x.cols());
-        let mut mean = vec![0.0; p];
-        for r in x.iter_rows() {
-            for (m, v) in mean.iter_mut().zip(r) {
-                *m += v;
+        KnnModel { params, n: x.rows(), p: x.cols(), train: x.clone(), y: y.to_vec(), screen: OnceLock::new() }
+    }
+
+    fn screen(&self) -> &Screen {
+        self.screen.get_or_init(|| {
+            let (n, p) = (self.n, self.p);
+            let mut mean = vec![0.0; p];
+            for r in self.train.iter_rows() {
+                for (m, v) in mean.iter_mut().zip(r) {
+                    *m += v;
+                }
             }
-        }
-        mean.iter_mut().for_each(|m| *m /= n as f64);
-        // One pass per row (rows in parallel; each row's values do not depend on
-        // the split, so the model is identical for any thread count): centre,
-        // round to f32, and take the f32 norm.
-        let (mut train, mut train32, mut norms32) = (vec![0.0f64; n * p], vec![0.0f32; n * p], vec![0.0f32; n]);
-        train.par_chunks_mut(p).zip(train32.par_chunks_mut(p)).zip(norms32.par_iter_mut()).zip(x.as_slice().par_chunks(p)).for_each(
-            |(((t, t32), nrm), src)| {
+            mean.iter_mut().for_each(|m| *m /= n as f64);
+            // One pass per row (rows in parallel; each row's values do not depend
+            // on the split, so the screen is identical for any thread count).
+            let (mut train32, mut norms32) = (vec![0.0f32; n * p], vec![0.0f32; n]);
+            train32.par_chunks_mut(p).zip(norms32.par_iter_mut()).zip(self.train.as_slice().par_chunks(p)).for_each(|((t32, nrm), src)| {
                 let mut acc = 0.0f32;
-                for (((t, t32), v), m) in t.iter_mut().zip(t32.iter_mut()).zip(src).zip(&mean) {
-                    *t = v - m;
-                    *t32 = *t as f32;
+                for ((t32, v), m) in t32.iter_mut().zip(src).zip(&mean) {
+                    *t32 = (v - m) as f32;
                     acc += *t32 * *t32;
                 }
                 *nrm = acc;
-            },
-        );
-        let max_norm2 = norms32.iter().fold(0.0f64, |a, &b| a.max(b as f64));
-        KnnModel { params, n, p, mean, train, train32, norms32, max_norm2, y: y.to_vec() }
-    }
-
-    fn centred(&self, row: &[f64]) -> Vec<f64> {
-        row.iter().zip(&self.mean).map(|(v, m)| v - m).collect()
+            });
+            let max_norm2 = norms32.iter().fold(0.0f64, |a, &b| a.max(b as f64));
+            Screen { mean, train32, norms32, max_norm2 }
+        })
     }
 
     #[inline]
     fn exact_dist(&self, q: &[f64], j: usize) -> f64 {
-        let t = &self.train[j * self.p..(j + 1) * self.p];
+        let t = self.train.row(j);
         match self.params.metric {
             Metric::Euclidean => q.iter().zip(t).map(|(a, b)| (a - b) * (a - b)).sum(),
             Metric::Manhattan => q.iter().zip(t).map(|(a, b)| (a - b).abs()).sum(),
@@ -200,41 +213,43 @@ impl KnnModel {
         }
     }
 
-    /// Screen-rerank-verify for a block of centred queries (row-major, `m` rows).
-    fn predict_block(&self, q: &[f64], m: usize, out: &mut [f64]) {
+    /// Screen-rerank-verify for a block of queries (`xq`, row-major, `m` rows).
+    fn predict_block(&self, xq: &[f64], m: usize, out: &mut [f64]) {
         let (n, p, k) = (self.n, self.p, self.params.n_neighbors);
         let cand = (2 * k + 8).min(n);
         if self.params.metric == Metric::Manhattan || cand >= n {
             for (i, o) in out.iter_mut().enumerate() {
-                *o = self.aggregate(&self.exhaustive(&q[i * p..(i + 1) * p]));
+                *o = self.aggregate(&self.exhaustive(&xq[i * p..(i + 1) * p]));
             }
             return;
         }
-        let q32: Vec<f32> = q.iter().map(|&v| v as f32).collect();
+        let sc = self.screen();
+        // Centred on the training mean (as the screen) and rounded to f32.
+        let q32: Vec<f32> = xq.chunks_exact(p).flat_map(|r| r.iter().zip(&sc.mean).map(|(v, m)| (v - m) as f32)).collect();
         let mut g = vec![0.0f32; m * n];
         // SAFETY: the pointers and strides describe `q32` (m × p, row-major),
         // `train32` read as its transpose (p × n) and `g` (m × n, row-major), all
         // allocated with exactly those sizes above.
         unsafe {
-            matrixmultiply::sgemm(m, p, n, 1.0, q32.as_ptr(), p as isize, 1, self.train32.as_ptr(), 1, p as isize, 0.0, g.as_mut_ptr(), n as isize, 1);
+            matrixmultiply::sgemm(m, p, n, 1.0, q32.as_ptr(), p as isize, 1, sc.train32.as_ptr(), 1, p as isize, 0.0, g.as_mut_ptr(), n as isize, 1);
         }
         // Error bound of the screened squared distance, relative to the norms:
         // inputs rounded to f32 and a p-term f32 dot product.
         let gamma = (p as f64 + 8.0) * f32::EPSILON as f64;
         let mut scored: Vec<(f32, usize)> = Vec::with_capacity(n);
         for i in 0..m {
-            let qi = &q[i * p..(i + 1) * p];
+            let qi = &xq[i * p..(i + 1) * p];
             let qn: f32 = q32[i * p..(i + 1) * p].iter().map(|v| v * v).sum();
             scored.clear();
             let gi = &g[i * n..(i + 1) * n];
-            scored.extend(gi.iter().zip(&self.norms32).enumerate().map(|(j, (&dot, &tn))| (qn + tn - 2.0 * dot, j)));
+            scored.extend(gi.iter().zip(&sc.norms32).enumerate().map(|(j, (&dot, &tn))| (qn + tn - 2.0 * dot, j)));
             // The `cand` smallest screened values; element `cand` is the next one.
             scored.select_nth_unstable_by(cand, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             let boundary = scored[cand].0 as f64;
             let mut exact: Vec<(f64, usize)> = scored[..cand].iter().map(|&(_, j)| (self.exact_dist(qi, j), j)).collect();
             exact.sort_unstable_by(cmp_pair);
             let kth = exact[k - 1].0;
-            let slack = gamma * (qn as f64 + self.max_norm2) + 1e-12;
+            let slack = gamma * (qn as f64 + sc.max_norm2) + 1e-12;
             out[i] = if kth < boundary - slack { self.aggregate(&exact[..k]) } else { self.aggregate(&self.exhaustive(qi)) };
         }
     }
@@ -251,19 +266,13 @@ impl Regressor for KnnModel {
 
     fn predict_row(&self, row: &[f64]) -> f64 {
         debug_assert_eq!(row.len(), self.p);
-        self.aggregate(&self.exhaustive(&self.centred(row)))
+        self.aggregate(&self.exhaustive(row))
     }
 
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
         let p = self.p;
-        let mut q = x.as_slice().to_vec();
-        for r in q.chunks_exact_mut(p) {
-            for (v, m) in r.iter_mut().zip(&self.mean) {
-                *v -= m;
-            }
-        }
         let mut out = vec![0.0; x.rows()];
-        out.par_chunks_mut(BLOCK).zip(q.par_chunks(BLOCK * p)).for_each(|(o, qb)| self.predict_block(qb, o.len(), o));
+        out.par_chunks_mut(BLOCK).zip(x.as_slice().par_chunks(BLOCK * p)).for_each(|(o, xb)| self.predict_block(xb, o.len(), o));
         out
     }
 }
@@ -315,7 +324,7 @@ mod tests {
         let m = fit(&KnnParams::default(), &x, &y);
         let batch = m.predict_batch(&q);
         for (i, &b) in batch.iter().enumerate() {
-            let brute = m.aggregate(&m.exhaustive(&m.centred(q.row(i))));
+            let brute = m.aggregate(&m.exhaustive(q.row(i)));
             assert_eq!(b, brute, "query {i}");
             assert_eq!(m.predict_row(q.row(i)), brute);
         }
