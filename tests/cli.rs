@@ -40,6 +40,8 @@ fn experiment_writes_the_documented_results() {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("## Table 2 — x") && dir.join("report.csv").exists() && dir.join("plots/r2_vs_paper.png").exists());
     assert!(stdout.contains("report: "), "{stdout}");
+    // A second entry of a compared family is set against the published row too.
+    assert!(report.contains("- K-NN: `knn` (compared) ") && report.contains("; `knn_distance` "), "{report}");
     // No temporary folders left behind.
     let names: Vec<String> = std::fs::read_dir(tmp.path().join("results")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["smoke"]);

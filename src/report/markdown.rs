@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use crate::eval::RunRecord;
 
-use super::compare::{table6_row, Comparison};
+use super::compare::{table6_row, CellCheck, Comparison};
 use super::paper::Table6Row;
 
 fn f(v: f64, d: usize) -> String {
@@ -213,6 +213,7 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
             );
         }
         s.push('\n');
+        variants_paragraph(&mut s, cmp);
     }
     let _ = writeln!(s, "## Table 6 — error per task area\n");
     let _ = writeln!(s, "Minimum error in x or y in cm; error per area = that error in **metres** divided by the task area in m² (the unit in which the paper's own \"Proposed Method\" row reads 0.152 / 150 = 0.001013; see `paper_tables/errata.md`).\n");
@@ -254,4 +255,59 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
         }
     }
     s
+}
+
+/// For each published row whose family has other entries in the run (e.g. the
+/// default-depth AdaBoost beside the full-depth one): the mean |ΔR²| of each
+/// entry against that row, so the report says which variant matches the paper.
+fn variants_paragraph(s: &mut String, cmp: &Comparison) {
+    let mut lines = Vec::new();
+    let mut labels: Vec<&str> = Vec::new();
+    for c in &cmp.cells {
+        if !labels.contains(&c.paper.model.as_str()) {
+            labels.push(&c.paper.model);
+        }
+    }
+    for label in labels {
+        let cells: Vec<&CellCheck> = cmp.cells.iter().filter(|c| c.paper.model == label).collect();
+        let Some(family) = cells.iter().find_map(|c| c.ours.as_ref().map(|o| o.family.clone())) else { continue };
+        let mean_gap = |model: &str| -> Option<(f64, usize)> {
+            let gaps: Vec<f64> = cells
+                .iter()
+                .filter_map(|c| {
+                    let r = cmp.extra.iter().chain(c.ours.iter()).find(|r| r.model == model && r.target == c.target.name())?;
+                    Some((r.holdout.r2 - c.paper.r2).abs())
+                })
+                .collect();
+            (!gaps.is_empty()).then(|| (gaps.iter().sum::<f64>() / gaps.len() as f64, gaps.len()))
+        };
+        let mut variants: Vec<&str> = Vec::new();
+        for r in cmp.extra.iter().filter(|r| r.family == family) {
+            if !variants.contains(&r.model.as_str()) {
+                variants.push(&r.model);
+            }
+        }
+        if variants.is_empty() {
+            continue;
+        }
+        let compared = cells[0].model.as_str();
+        let mut parts = Vec::new();
+        if let Some((g, n)) = mean_gap(compared) {
+            parts.push(format!("`{compared}` (compared) {g:.3} over {n}"));
+        }
+        for v in variants {
+            if let Some((g, n)) = mean_gap(v) {
+                parts.push(format!("`{v}` {g:.3} over {n}"));
+            }
+        }
+        lines.push(format!("- {label}: {}", parts.join("; ")));
+    }
+    if !lines.is_empty() {
+        let _ =
+            writeln!(s, "Which variant matches the published row — mean |ΔR²| against it over the tables' targets (`paper_tables/errata.md`, E14 and E16):\n");
+        for l in lines {
+            let _ = writeln!(s, "{l}");
+        }
+        s.push('\n');
+    }
 }
