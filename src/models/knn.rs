@@ -8,13 +8,20 @@
 //! rows against 8,778 × 108 here, scikit-learn 0.13 s. This file finds the exact
 //! same neighbours as an exhaustive search, fast:
 //!
-//! 1. **Screen** with one single-precision matrix product per block of queries
-//!    (`‖q‖² + ‖t‖² − 2 q·t`, via `matrixmultiply::sgemm`, on data centred on the
-//!    training mean to avoid cancellation), keeping the `2k + 8` best candidates.
+//! 1. **Screen**, keeping the `2k + 8` best candidates, one of two ways:
+//!    - *sparse* (most entries equal one base row, as the paper's features:
+//!      a frame sees ~1 of 27 markers): rows stored as deviations from the
+//!      per-column majority value, `‖dq‖² + ‖dt‖² − 2 dq·dt` in f64, where the
+//!      cross term only visits the rows that deviate in a column where the
+//!      query does (an inverted index per column), and the untouched rows are
+//!      taken in order of `‖dt‖²`;
+//!    - *dense* otherwise: one single-precision matrix product per block of
+//!      queries (`‖q‖² + ‖t‖² − 2 q·t`, via `matrixmultiply::sgemm`, on data
+//!      centred on the training mean to avoid cancellation).
 //! 2. **Re-rank** those candidates with exact double-precision distances
 //!    (`Σ (q − t)²`), ordered by (distance, training index).
 //! 3. **Verify** that no row outside the candidates could beat the k-th: its
-//!    screened distance minus a bound on the single-precision error must exceed
+//!    screened distance minus a bound on the screen's rounding error must exceed
 //!    the k-th exact distance. If not (near-ties at the boundary), that query is
 //!    answered by an exact exhaustive search instead.
 //!
@@ -25,8 +32,8 @@
 //!
 //! Fitting validates and keeps the training matrix (an O(1) share of the
 //! caller's storage, like scikit-learn's brute-force `fit`, which keeps the
-//! array); the screen (mean, f32 centred rows, norms) is built once, on the
-//! first batch prediction (once; ≤ 2.5 ms on the paper data).
+//! array); the screen is built once, on the first prediction (≈ 3 ms on the
+//! paper data).
 
 use std::sync::OnceLock;
 
@@ -116,7 +123,7 @@ impl Family for Knn {
 }
 
 /// A fitted k-NN model: the training rows (shared with the caller's matrix, not
-/// copied) and, built on the first prediction, the single-precision screen.
+/// copied) and, built on the first prediction, the screen.
 pub struct KnnModel {
     params: KnnParams,
     n: usize,
@@ -129,15 +136,40 @@ pub struct KnnModel {
     screen: OnceLock<Screen>,
 }
 
-/// What the screening step needs: the training mean, the centred rows rounded to
-/// f32 and their norms.
-struct Screen {
+/// The screening structure, chosen by the data's sparsity when first needed.
+enum Screen {
+    Dense(Dense),
+    Sparse(Sparse),
+}
+
+/// Dense screen: the training mean, the centred rows rounded to f32 and their
+/// norms, for one f32 matrix product per block of queries.
+struct Dense {
     mean: Vec<f64>,
     train32: Vec<f32>,
     /// ‖t‖² of the single-precision centred rows.
     norms32: Vec<f32>,
     max_norm2: f64,
 }
+
+/// Sparse screen, for rows that mostly equal one base row (the paper's
+/// features: a frame sees ~1 of 27 markers, the other 104 columns hold the
+/// absent-marker fill). Rows are stored as deviations from the base; a query
+/// only touches the rows that deviate in a column where it deviates.
+struct Sparse {
+    /// Per column, the majority value (Boyer–Moore vote on the bit pattern).
+    base: Vec<f64>,
+    /// ‖t − base‖² per training row.
+    dnorm: Vec<f64>,
+    max_dnorm: f64,
+    /// Training rows in (‖t − base‖², index) order.
+    by_dnorm: Vec<u32>,
+    /// Per column, (row, t − base) for the rows that deviate there.
+    col_rows: Vec<Vec<(u32, f64)>>,
+}
+
+/// Use the sparse screen when at most this share of entries deviates from the base.
+const SPARSE_DENSITY: f64 = 0.125;
 
 /// Queries screened per matrix product.
 const BLOCK: usize = 64;
@@ -148,29 +180,74 @@ impl KnnModel {
     }
 
     fn screen(&self) -> &Screen {
-        self.screen.get_or_init(|| {
-            let (n, p) = (self.n, self.p);
-            let mut mean = vec![0.0; p];
-            for r in self.train.iter_rows() {
-                for (m, v) in mean.iter_mut().zip(r) {
-                    *m += v;
+        self.screen.get_or_init(|| match self.sparse_screen() {
+            Some(sp) => Screen::Sparse(sp),
+            None => Screen::Dense(self.dense_screen()),
+        })
+    }
+
+    fn dense_screen(&self) -> Dense {
+        let (n, p) = (self.n, self.p);
+        let mut mean = vec![0.0; p];
+        for r in self.train.iter_rows() {
+            for (m, v) in mean.iter_mut().zip(r) {
+                *m += v;
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= n as f64);
+        // One pass per row (rows in parallel; each row's values do not depend
+        // on the split, so the screen is identical for any thread count).
+        let (mut train32, mut norms32) = (vec![0.0f32; n * p], vec![0.0f32; n]);
+        train32.par_chunks_mut(p).zip(norms32.par_iter_mut()).zip(self.train.as_slice().par_chunks(p)).for_each(|((t32, nrm), src)| {
+            let mut acc = 0.0f32;
+            for ((t32, v), m) in t32.iter_mut().zip(src).zip(&mean) {
+                *t32 = (v - m) as f32;
+                acc += *t32 * *t32;
+            }
+            *nrm = acc;
+        });
+        let max_norm2 = norms32.iter().fold(0.0f64, |a, &b| a.max(b as f64));
+        Dense { mean, train32, norms32, max_norm2 }
+    }
+
+    /// The sparse screen, if the rows are sparse enough around a base row.
+    fn sparse_screen(&self) -> Option<Sparse> {
+        let (n, p) = (self.n, self.p);
+        // Boyer–Moore majority vote per column, all columns in one row-major pass.
+        let (mut cand, mut count) = (vec![0u64; p], vec![0usize; p]);
+        for r in self.train.iter_rows() {
+            for ((v, c), k) in r.iter().zip(cand.iter_mut()).zip(count.iter_mut()) {
+                let v = v.to_bits();
+                if *k == 0 {
+                    (*c, *k) = (v, 1);
+                } else if v == *c {
+                    *k += 1;
+                } else {
+                    *k -= 1;
                 }
             }
-            mean.iter_mut().for_each(|m| *m /= n as f64);
-            // One pass per row (rows in parallel; each row's values do not depend
-            // on the split, so the screen is identical for any thread count).
-            let (mut train32, mut norms32) = (vec![0.0f32; n * p], vec![0.0f32; n]);
-            train32.par_chunks_mut(p).zip(norms32.par_iter_mut()).zip(self.train.as_slice().par_chunks(p)).for_each(|((t32, nrm), src)| {
-                let mut acc = 0.0f32;
-                for ((t32, v), m) in t32.iter_mut().zip(src).zip(&mean) {
-                    *t32 = (v - m) as f32;
-                    acc += *t32 * *t32;
+        }
+        let base: Vec<f64> = cand.into_iter().map(f64::from_bits).collect();
+        let mut col_rows: Vec<Vec<(u32, f64)>> = vec![Vec::new(); p];
+        let mut dnorm = vec![0.0; n];
+        let mut nnz = 0usize;
+        for (j, r) in self.train.iter_rows().enumerate() {
+            for (c, (v, b)) in r.iter().zip(&base).enumerate() {
+                let d = v - b;
+                if d != 0.0 {
+                    col_rows[c].push((j as u32, d));
+                    dnorm[j] += d * d;
+                    nnz += 1;
                 }
-                *nrm = acc;
-            });
-            let max_norm2 = norms32.iter().fold(0.0f64, |a, &b| a.max(b as f64));
-            Screen { mean, train32, norms32, max_norm2 }
-        })
+            }
+            if nnz as f64 > SPARSE_DENSITY * (n * p) as f64 {
+                return None;
+            }
+        }
+        let mut by_dnorm: Vec<u32> = (0..n as u32).collect();
+        by_dnorm.sort_unstable_by(|&a, &b| dnorm[a as usize].total_cmp(&dnorm[b as usize]).then(a.cmp(&b)));
+        let max_dnorm = dnorm.iter().fold(0.0f64, |a, &b| a.max(b));
+        Some(Sparse { base, dnorm, max_dnorm, by_dnorm, col_rows })
     }
 
     #[inline]
@@ -223,7 +300,31 @@ impl KnnModel {
             }
             return;
         }
-        let sc = self.screen();
+        match self.screen() {
+            Screen::Dense(sc) => self.dense_block(sc, xq, m, out),
+            Screen::Sparse(sp) => self.sparse_block(sp, xq, out),
+        }
+    }
+
+    /// The neighbours from a screen's candidates: exact distances for the
+    /// candidates, then the check that no row outside them (every such row has a
+    /// screened value ≥ `boundary`, accurate to `slack`) could be nearer than the
+    /// k-th; if one could, an exhaustive search.
+    fn finish(&self, qi: &[f64], cands: impl Iterator<Item = usize>, boundary: f64, slack: f64) -> f64 {
+        let k = self.params.n_neighbors;
+        let mut exact: Vec<(f64, usize)> = cands.map(|j| (self.exact_dist(qi, j), j)).collect();
+        exact.sort_unstable_by(cmp_pair);
+        let kth = exact[k - 1].0;
+        if kth < boundary - slack {
+            self.aggregate(&exact[..k])
+        } else {
+            self.aggregate(&self.exhaustive(qi))
+        }
+    }
+
+    fn dense_block(&self, sc: &Dense, xq: &[f64], m: usize, out: &mut [f64]) {
+        let (n, p, k) = (self.n, self.p, self.params.n_neighbors);
+        let cand = (2 * k + 8).min(n);
         // Centred on the training mean (as the screen) and rounded to f32.
         let q32: Vec<f32> = xq.chunks_exact(p).flat_map(|r| r.iter().zip(&sc.mean).map(|(v, m)| (v - m) as f32)).collect();
         let mut g = vec![0.0f32; m * n];
@@ -236,21 +337,81 @@ impl KnnModel {
         // Error bound of the screened squared distance, relative to the norms:
         // inputs rounded to f32 and a p-term f32 dot product.
         let gamma = (p as f64 + 8.0) * f32::EPSILON as f64;
-        let mut scored: Vec<(f32, usize)> = Vec::with_capacity(n);
+        // The `cand + 1` smallest screened values in (value, index) order, kept
+        // sorted while scanning: after the first few rows almost every row fails
+        // the one comparison with the current largest, which is much cheaper
+        // than collecting all n values and selecting.
+        let keep = cand + 1;
+        let mut scored: Vec<(f32, usize)> = Vec::with_capacity(keep + 1);
+        let before = |a: &(f32, usize), b: &(f32, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less;
         for i in 0..m {
             let qi = &xq[i * p..(i + 1) * p];
             let qn: f32 = q32[i * p..(i + 1) * p].iter().map(|v| v * v).sum();
             scored.clear();
             let gi = &g[i * n..(i + 1) * n];
-            scored.extend(gi.iter().zip(&sc.norms32).enumerate().map(|(j, (&dot, &tn))| (qn + tn - 2.0 * dot, j)));
+            for (j, (&dot, &tn)) in gi.iter().zip(&sc.norms32).enumerate() {
+                let e = (qn + tn - 2.0 * dot, j);
+                // Indices only grow, so an equal value never goes before the last kept one.
+                if scored.len() == keep && !before(&e, &scored[keep - 1]) {
+                    continue;
+                }
+                let at = scored.partition_point(|x| before(x, &e));
+                scored.insert(at, e);
+                scored.truncate(keep);
+            }
             // The `cand` smallest screened values; element `cand` is the next one.
-            scored.select_nth_unstable_by(cand, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             let boundary = scored[cand].0 as f64;
-            let mut exact: Vec<(f64, usize)> = scored[..cand].iter().map(|&(_, j)| (self.exact_dist(qi, j), j)).collect();
-            exact.sort_unstable_by(cmp_pair);
-            let kth = exact[k - 1].0;
             let slack = gamma * (qn as f64 + sc.max_norm2) + 1e-12;
-            out[i] = if kth < boundary - slack { self.aggregate(&exact[..k]) } else { self.aggregate(&self.exhaustive(qi)) };
+            out[i] = self.finish(qi, scored[..cand].iter().map(|&(_, j)| j), boundary, slack);
+        }
+    }
+
+    /// Sparse screening: ‖q − t‖² = ‖dq‖² + ‖dt‖² − 2 dq·dt with d = · − base, in
+    /// f64, where dq·dt only has terms in the columns where the query deviates.
+    /// Rows the query touches get their value explicitly; of the others (value
+    /// ‖dq‖² + ‖dt‖², increasing along `by_dnorm`) only the first `cand + 1` can
+    /// matter.
+    fn sparse_block(&self, sp: &Sparse, xq: &[f64], out: &mut [f64]) {
+        let (n, p, k) = (self.n, self.p, self.params.n_neighbors);
+        let cand = (2 * k + 8).min(n);
+        // Rounding of the deviations and of the expanded sum, relative to the
+        // deviation norms; generous, it costs nothing but rare exhaustive searches.
+        let gamma = 4.0 * (p as f64 + 16.0) * f64::EPSILON;
+        let (mut acc, mut touched_mark) = (vec![0.0f64; n], vec![false; n]);
+        let mut touched: Vec<usize> = Vec::new();
+        let mut list: Vec<(f64, usize)> = Vec::new();
+        for (i, o) in out.iter_mut().enumerate() {
+            let qi = &xq[i * p..(i + 1) * p];
+            let mut qn = 0.0;
+            for (c, (v, b)) in qi.iter().zip(&sp.base).enumerate() {
+                let d = v - b;
+                if d != 0.0 {
+                    qn += d * d;
+                    for &(j, dt) in &sp.col_rows[c] {
+                        let j = j as usize;
+                        if !touched_mark[j] {
+                            touched_mark[j] = true;
+                            touched.push(j);
+                        }
+                        acc[j] += d * dt;
+                    }
+                }
+            }
+            list.clear();
+            list.extend(touched.iter().map(|&j| (qn + sp.dnorm[j] - 2.0 * acc[j], j)));
+            list.extend(sp.by_dnorm.iter().map(|&j| j as usize).filter(|&j| !touched_mark[j]).take(cand + 1).map(|j| (qn + sp.dnorm[j], j)));
+            for &j in &touched {
+                touched_mark[j] = false;
+                acc[j] = 0.0;
+            }
+            touched.clear();
+            // `cand` candidates, and the smallest value among the rest (the rows
+            // not listed are untouched ones after the listed untouched ones, so
+            // never smaller than a listed non-candidate).
+            list.select_nth_unstable_by(cand, cmp_pair);
+            let boundary = list[cand..].iter().fold(f64::INFINITY, |a, e| a.min(e.0));
+            let slack = gamma * (qn + sp.max_dnorm) + 1e-12;
+            *o = self.finish(qi, list[..cand].iter().map(|&(_, j)| j), boundary, slack);
         }
     }
 }
@@ -266,7 +427,9 @@ impl Regressor for KnnModel {
 
     fn predict_row(&self, row: &[f64]) -> f64 {
         debug_assert_eq!(row.len(), self.p);
-        self.aggregate(&self.exhaustive(row))
+        let mut out = [0.0];
+        self.predict_block(row, 1, &mut out);
+        out[0]
     }
 
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
@@ -308,28 +471,39 @@ mod tests {
 
     #[test]
     fn batch_equals_exhaustive_search_exactly() {
-        let mut r = SeedTree::new(4).stream("knn");
-        let (n, nq, p) = (700, 150, 12);
-        // Mostly-constant columns with ties, like the marker features.
-        let gen = |r: &mut crate::rng::StreamRng, rows: usize| {
-            let mut v = vec![0.0; rows * p];
-            for x in v.iter_mut() {
-                *x = if rng::uniform01(r) < 0.7 { 0.0 } else { (rng::below(r, 50) as f64) * 0.5 + 100.0 };
+        // Dense screen: 30 % of the entries off the base; sparse screen: 4 %, with
+        // a non-zero base (as standardised absent-marker columns), many ties and
+        // duplicate rows.
+        for (seed, off_base, base, sparse) in [(4, 0.3, 0.0, false), (5, 0.04, -0.37, true), (6, 0.1, 1.5, true)] {
+            let mut r = SeedTree::new(seed).stream("knn");
+            let (n, nq, p) = (700, 150, 12);
+            let gen = |r: &mut crate::rng::StreamRng, rows: usize| {
+                let mut v = vec![base; rows * p];
+                for x in v.iter_mut() {
+                    if rng::uniform01(r) < off_base {
+                        *x = (rng::below(r, 50) as f64) * 0.5 + 100.0;
+                    }
+                }
+                Matrix::from_vec(rows, p, v)
+            };
+            let x = gen(&mut r, n);
+            let q = gen(&mut r, nq);
+            let y: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+            for params in [KnnParams::default(), KnnParams { weights: Weights::Distance, n_neighbors: 3, ..KnnParams::default() }] {
+                let m = fit(&params, &x, &y);
+                let batch = m.predict_batch(&q);
+                assert_eq!(matches!(m.screen(), Screen::Sparse(_)), sparse, "screen kind for {off_base}");
+                for (i, &b) in batch.iter().enumerate() {
+                    let brute = m.aggregate(&m.exhaustive(q.row(i)));
+                    assert_eq!(b, brute, "query {i} ({off_base} off base)");
+                    assert_eq!(m.predict_row(q.row(i)), brute);
+                }
+                // A training row as the query: its own distance is 0.
+                assert_eq!(m.predict_row(x.row(3)), m.aggregate(&m.exhaustive(x.row(3))));
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+                assert_eq!(pool.install(|| m.predict_batch(&q)), batch);
             }
-            Matrix::from_vec(rows, p, v)
-        };
-        let x = gen(&mut r, n);
-        let q = gen(&mut r, nq);
-        let y: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-        let m = fit(&KnnParams::default(), &x, &y);
-        let batch = m.predict_batch(&q);
-        for (i, &b) in batch.iter().enumerate() {
-            let brute = m.aggregate(&m.exhaustive(q.row(i)));
-            assert_eq!(b, brute, "query {i}");
-            assert_eq!(m.predict_row(q.row(i)), brute);
         }
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        assert_eq!(pool.install(|| m.predict_batch(&q)), batch);
     }
 
     #[test]
