@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::score::Score;
 use super::{Detector, DetectorParams, Dictionary};
-use crate::config::FlightConfig;
+use crate::config::{CameraConfig, FlightConfig, WorldConfig};
 use crate::observe::render::{RenderOptions, Renderer, SensorNoise};
 use crate::observe::Detection;
 use crate::rng::SeedTree;
@@ -93,9 +93,14 @@ struct Sample {
 /// `stride`-th frame of flights 0.., keeping those with ≥ 1 marker in the truth (or
 /// none, if `empty`), until `n` frames.
 fn sample_frames(seed: u64, n: usize, stride: usize, empty: bool, opts: RenderOptions) -> Sample {
+    sample_frames_with(&crate::config::fixtures::world(), &crate::config::fixtures::camera(), seed, n, stride, empty, opts)
+}
+
+/// [`sample_frames`] in a given world and camera.
+fn sample_frames_with(world: &WorldConfig, camera: &CameraConfig, seed: u64, n: usize, stride: usize, empty: bool, opts: RenderOptions) -> Sample {
     let seeds = SeedTree::new(seed);
-    let world = Warehouse::build(&crate::config::fixtures::world(), &mut seeds.stream("sim/world")).expect("default world");
-    let camera = Camera::new(&crate::config::fixtures::camera());
+    let world = Warehouse::build(world, &mut seeds.stream("sim/world")).expect("default world");
+    let camera = Camera::new(camera);
     let renderer = Renderer::new(&world, &camera, opts);
     let fc = FlightConfig::default();
     let mut poses = Vec::new();
@@ -253,6 +258,19 @@ fn opencv_made_fixtures_our_recall_is_at_least_opencvs_and_no_id_is_wrong() {
         total += truth.len();
     }
     eprintln!("fixtures: ours {ours}/{total}, OpenCV {theirs}/{total}");
+}
+
+#[test]
+#[ignore = "measurement on 1,000+ frames; run in release with --ignored --nocapture"]
+fn measure_default_camera() {
+    // The experiments' default world and camera (320×240, 82°), not the pinned
+    // 640×480 test camera: what `camera.observation: rendered` meets.
+    let n: usize = std::env::var("VFM_FRAMES").ok().and_then(|s| s.parse().ok()).unwrap_or(1200);
+    let sample = sample_frames_with(&WorldConfig::default(), &CameraConfig::default(), 2023, n, 7, false, RenderOptions::default());
+    for (name, params) in [("refined (EdgeLines)", DetectorParams::refined()), ("OpenCV default (no refinement)", DetectorParams::default())] {
+        let s = score(&sample, &Detector::new(params), 0);
+        eprintln!("== {name}, {} frames of the default flights at the default camera\n{}", sample.poses.len(), s.report());
+    }
 }
 
 #[test]
