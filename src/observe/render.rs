@@ -35,6 +35,7 @@
 use image::{GrayImage, RgbImage};
 
 use crate::rng::{self, StreamRng};
+use crate::sim::camera::CameraPose;
 use crate::sim::geometry::{Obb, Pose, Pt3, Vec3};
 use crate::sim::{Camera, Warehouse};
 
@@ -316,50 +317,42 @@ impl Renderer {
     /// exact projected corners.
     pub fn truth(&self, pose: &Pose) -> Vec<Detection> {
         let cam = self.camera.pose(pose);
-        let mut out = Vec::new();
-        'm: for m in &self.markers {
-            if m.normal.dot(&(cam.center - m.center)) <= 0.0 {
-                continue;
-            }
-            let mut corners = [[0.0; 2]; 4];
-            for (k, c) in m.corners.iter().enumerate() {
-                let Some(p) = self.camera.project(&cam, c) else { continue 'm };
-                if !self.camera.inside(p.u, p.v, 0.0) {
-                    continue 'm;
+        self.markers
+            .iter()
+            .filter_map(|m| {
+                let corners = self.facing_corners(&cam, m)?;
+                if !corners.iter().all(|c| self.camera.inside(c[0], c[1], 0.0)) {
+                    return None;
                 }
-                corners[k] = [p.u, p.v];
-            }
-            let (es, et) = (m.corners[1] - m.corners[0], m.corners[3] - m.corners[0]);
-            for i in 0..5 {
-                for j in 0..5 {
-                    let p = m.corners[0] + es * (i as f64 / 4.0) + et * (j as f64 / 4.0);
-                    if self.volumes.iter().any(|v| v.hits_segment(&cam.center, &p, 1.0 - 1e-6)) {
-                        continue 'm;
-                    }
-                }
-            }
-            out.push(Detection { id: m.id, corners });
-        }
-        out
+                let (es, et) = (m.corners[1] - m.corners[0], m.corners[3] - m.corners[0]);
+                let hidden = (0..25).any(|g| {
+                    let p = m.corners[0] + es * ((g / 5) as f64 / 4.0) + et * ((g % 5) as f64 / 4.0);
+                    self.volumes.iter().any(|v| v.hits_segment(&cam.center, &p, 1.0 - 1e-6))
+                });
+                (!hidden).then_some(Detection { id: m.id, corners })
+            })
+            .collect()
     }
 
     /// Every marker facing the camera with its four corners in front of it, visible
     /// or not, by increasing id (for telling a misread id from a hidden marker).
     pub fn projected(&self, pose: &Pose) -> Vec<Detection> {
         let cam = self.camera.pose(pose);
-        let mut out = Vec::new();
-        'm: for m in &self.markers {
-            if m.normal.dot(&(cam.center - m.center)) <= 0.0 {
-                continue;
-            }
-            let mut corners = [[0.0; 2]; 4];
-            for (k, c) in m.corners.iter().enumerate() {
-                let Some(p) = self.camera.project(&cam, c) else { continue 'm };
-                corners[k] = [p.u, p.v];
-            }
-            out.push(Detection { id: m.id, corners });
+        self.markers.iter().filter_map(|m| Some(Detection { id: m.id, corners: self.facing_corners(&cam, m)? })).collect()
+    }
+
+    /// Marker `m`'s projected corners if it faces the camera and all four corners
+    /// are in front of it (anywhere on the image plane).
+    fn facing_corners(&self, cam: &CameraPose, m: &MarkerGeom) -> Option<[[f64; 2]; 4]> {
+        if m.normal.dot(&(cam.center - m.center)) <= 0.0 {
+            return None;
         }
-        out
+        let mut corners = [[0.0; 2]; 4];
+        for (k, c) in m.corners.iter().enumerate() {
+            let p = self.camera.project(cam, c)?;
+            corners[k] = [p.u, p.v];
+        }
+        Some(corners)
     }
 
     /// Rasterise the view from `pose`: per pixel, the index of the nearest face
