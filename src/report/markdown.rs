@@ -220,32 +220,24 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
     let _ = writeln!(s, "| reference | method | x (m) | y (m) | z (m) | area (m²) | min x/y error (cm) | error (m) / area (m²) |");
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|");
     let dim = |v: Option<f64>| v.map_or("–".to_string(), |x| f(x, 2));
-    for r in published6 {
+    // The published per-area figure as printed; ours to 6 decimals.
+    let mut row = |label: &str, r: &Table6Row, per_area: String| {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            r.reference,
+            "| {label} | {} | {} | {} | {} | {} | {} | {per_area} |",
             r.method,
             dim(r.x_m),
             dim(r.y_m),
             dim(r.z_m),
             f(r.area_m2, 4),
-            f(r.min_error_xy_cm, 2),
-            r.error_per_area
+            f(r.min_error_xy_cm, 2)
         );
+    };
+    for r in published6 {
+        row(&r.reference, r, r.error_per_area.to_string());
     }
     if let Some((r, which)) = table6_row(rec) {
-        let _ = writeln!(
-            s,
-            "| **vfmbench ({which})** | {} | {} | {} | {} | {} | {} | {} |",
-            r.method,
-            dim(r.x_m),
-            dim(r.y_m),
-            dim(r.z_m),
-            f(r.area_m2, 4),
-            f(r.min_error_xy_cm, 2),
-            f(r.error_per_area, 6)
-        );
+        row(&format!("**vfmbench ({which})**"), &r, f(r.error_per_area, 6));
     }
     s.push('\n');
     if !plots.is_empty() {
