@@ -243,8 +243,10 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
             reached = true;
             break;
         }
-        // Horizontal moves one cell closer share the weight `here`.
-        let closer: Vec<(i64, i64)> = NEIGHBOURS.iter().copied().filter(|&(di, dj)| lat.index(ci + di, cj + dj).is_some_and(|n| dist[n] + 1 == here)).collect();
+        // Horizontal moves one cell closer share the weight `here`. Unreachable
+        // cells hold the sentinel u32::MAX: `checked_add` keeps them out (a plain
+        // `+ 1` overflows in debug builds and wraps to 0 in release).
+        let closer: Vec<(i64, i64)> = NEIGHBOURS.iter().copied().filter(|&(di, dj)| lat.index(ci + di, cj + dj).is_some_and(|n| dist[n].checked_add(1) == Some(here))).collect();
         let w_h = if closer.is_empty() { 0 } else { here as usize };
         let total = w_h + need_z + need_yaw;
         let r = rng::below(rng, total as u64) as usize;
