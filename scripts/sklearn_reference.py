@@ -16,8 +16,8 @@ Usage
         --test-rows results/NAME/predictions.csv --seeds 5 --out reference.json
 
     # Own seeded split (n_test = floor(0.25 n), as vfmbench), one seed, no CV:
-    python3 scripts/sklearn_reference.py /work/paper_dataset.csv --seeds 1 --cv 0 \\
-        --out /tmp/paper_reference.json
+    python3 scripts/sklearn_reference.py data/paper.csv --seeds 1 --cv 0 \\
+        --out target/paper_reference.json
 
     # A subset of models / targets, with 5-fold CV on the training rows:
     python3 scripts/sklearn_reference.py DATASET.csv --models knn,rf --targets x,yaw --cv 5

@@ -60,7 +60,8 @@
 //!
 //! Measured on this machine (2 cores shared with other builds, load average
 //! 7–9 throughout; release build), the paper protocol on
-//! /work/paper_dataset.csv (8,778 × 108 training rows, standardised, target
+//! the pre-calibration paper-size dataset (`vfmbench simulate paper --out
+//! data/paper.csv` at the time; 8,778 × 108 training rows, standardised, target
 //! `x_m`, seed 0, 200 epochs on both sides), medians of 5 interleaved runs:
 //!
 //! | | vfmbench | scikit-learn 1.9.1, 1 BLAS thread | scikit-learn, default BLAS threads |
