@@ -1,9 +1,11 @@
 //! A dense, row-major `f64` matrix: the one plain data type every stage after
 //! `features` passes along (feature rows in, predictions out).
 //!
-//! Owns: storage, shape, row access, row selection, and the finiteness check that
-//! models run on their input. Must not: know what the columns mean (that is
-//! `dataset`'s job) or do any I/O.
+//! Owns: storage, shape, row access, row selection, the finiteness check that
+//! models run on their input, and the exact power-of-two scaling ([`pow2_above`],
+//! [`mul_pow2`]) that the scaler, the metrics and k-NN fall back on when a plain
+//! f64 sum overflows. Must not: know what the columns mean (that is `dataset`'s
+//! job) or do any I/O.
 
 use std::sync::Arc;
 
@@ -129,6 +131,24 @@ impl Matrix {
     }
 }
 
+/// The `e` with `2^(e-1) <= |v| < 2^e` for a normal `v` (for a subnormal one,
+/// −1021; for 0, −1074 so that scaling by `2^-e` stays exact): multiplying
+/// values whose magnitude is at most `|v|` by `2^-e` brings them below 1.
+pub fn pow2_above(v: f64) -> i32 {
+    if v == 0.0 {
+        return -1074;
+    }
+    ((v.abs().to_bits() >> 52) & 0x7ff).max(1) as i32 - 1022
+}
+
+/// `v · 2^k` for |k| ≤ 2044, in two steps whose factors are normal f64 powers
+/// of two, so it is exact unless the result over- or underflows.
+pub fn mul_pow2(v: f64, k: i32) -> f64 {
+    let pow2 = |k: i32| f64::from_bits(((k + 1023) as u64) << 52);
+    let h = k / 2;
+    v * pow2(h) * pow2(k - h)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,6 +175,23 @@ mod tests {
         assert_eq!((nf.row, nf.col), (1, 2));
         m.set(0, 1, f64::INFINITY);
         assert_eq!(m.first_non_finite().unwrap().col, 1);
+    }
+
+    #[test]
+    fn power_of_two_scaling_is_exact() {
+        assert_eq!(pow2_above(1.0), 1);
+        assert_eq!(pow2_above(0.75), 0);
+        assert_eq!(pow2_above(-1e308), 1024);
+        assert_eq!(pow2_above(f64::MAX), 1024);
+        assert_eq!(pow2_above(f64::MIN_POSITIVE / 8.0), -1021);
+        for v in [1e308, -f64::MAX, 3.0, 1e-300, f64::MIN_POSITIVE] {
+            let e = pow2_above(v);
+            let down = mul_pow2(v, -e);
+            assert!((0.5..1.0).contains(&down.abs()), "{v}: {down}");
+            assert_eq!(mul_pow2(down, e), v, "{v} round-trips exactly");
+        }
+        assert_eq!(mul_pow2(3.0, -1024), 3.0 * f64::MIN_POSITIVE / 4.0);
+        assert_eq!(mul_pow2(1.5, 1023), 1.5 * 2f64.powi(1023));
     }
 
     #[test]

@@ -878,24 +878,19 @@ fn check_protocol(raw: Option<&RawProtocol>, ck: &Checker) -> Result<ProtocolCon
     Ok(ProtocolConfig { test_ratio, standardize, cv_folds })
 }
 
-/// The split and the folds must leave rows to train and to test on.
+/// The split and the folds must leave rows to train and to test on. For a
+/// simulated source the row count (`flights.samples`) is known here, so the
+/// rules of `protocol::check_sizes` are applied now, pointing at the key in the
+/// file; `eval::run` applies them again to the rows actually present (the only
+/// check a `dataset:` source gets).
 fn check_protocol_fits(p: &ProtocolConfig, samples: usize, raw: &RawExperiment, ck: &Checker) -> Result<(), ConfigError> {
-    let (n_train, n_test) = crate::protocol::split_sizes(samples, p.test_ratio);
+    let Err(e) = crate::protocol::check_sizes(samples, p.test_ratio, p.cv_folds) else { return Ok(()) };
     let pr = raw.protocol.as_ref();
-    if n_test == 0 || n_train < 2 {
-        let pos = pr.and_then(|r| r.test_ratio.as_ref()).map_or(Pos::UNKNOWN, pos_of);
-        return Err(ck.invalid(
-            "protocol.test_ratio",
-            pos,
-            p.test_ratio,
-            format!("leaves {n_train} training and {n_test} test rows of {samples}; need >= 2 and >= 1"),
-        ));
-    }
-    if p.cv_folds > n_train {
-        let pos = pr.and_then(|r| r.cv_folds.as_ref()).map_or(Pos::UNKNOWN, pos_of);
-        return Err(ck.invalid("protocol.cv_folds", pos, p.cv_folds, format!("must not exceed the {n_train} training rows")));
-    }
-    Ok(())
+    let pos = match e.key() {
+        "protocol.cv_folds" => pr.and_then(|r| r.cv_folds.as_ref()).map_or(Pos::UNKNOWN, pos_of),
+        _ => pr.and_then(|r| r.test_ratio.as_ref()).map_or(Pos::UNKNOWN, pos_of),
+    };
+    Err(ck.invalid(e.key(), pos, e.value(), format!("{} (`flights.samples` = {samples})", e.detail())))
 }
 
 fn check_targets(raw: &Option<Sp<Vec<Sp<String>>>>, ck: &Checker) -> Result<Vec<Target>, ConfigError> {

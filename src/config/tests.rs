@@ -166,6 +166,15 @@ fn feature_protocol_target_output_rules() {
     rejects("protocol:\n  cv_folds: 101\n", "protocol.cv_folds", 2, "[0, 100]");
     rejects("flights:\n  samples: 10\nprotocol:\n  test_ratio: 0.05\n", "protocol.test_ratio", 4, "0 test rows");
     rejects("flights:\n  samples: 12\nprotocol:\n  cv_folds: 10\n", "protocol.cv_folds", 4, "9 training rows");
+    // The same rules as the run-time check (`protocol::check_sizes`): ≥ 2 test
+    // rows, and folds of ≥ 2 validation rows.
+    rejects("flights:\n  samples: 10\nprotocol:\n  test_ratio: 0.1\n", "protocol.test_ratio", 4, "leaves 1 test rows of 10; at least 2 are needed");
+    rejects(
+        "flights:\n  samples: 12\nprotocol:\n  cv_folds: 5\n",
+        "protocol.cv_folds",
+        4,
+        "(allowed with 9 training rows: 0 (no cross-validation) or 2 to 4) (`flights.samples` = 12)",
+    );
     rejects("targets: []\n", "targets", 1, "at least one of: x, y, z, yaw");
     rejects("targets: [x, roll]\n", "targets[1]", 1, "one of: x, y, z, yaw");
     rejects("targets:\n  - x\n  - x\n", "targets[1]", 3, "must not repeat");

@@ -16,18 +16,25 @@ use crate::config::{Experiment, Target};
 use crate::dataset::Dataset;
 use crate::matrix::Matrix;
 use crate::models::ModelError;
-use crate::protocol::{kfold, train_test_split, Scaler, Split};
+use crate::protocol::{check_sizes, kfold, train_test_split, ProtocolError, Scaler, Split};
 use crate::rng::SeedTree;
 
-/// A model that failed, with where.
+/// Why a run stopped. Every variant is an ordinary error (a sweep records it
+/// and goes on with the next setting); none is a panic.
 #[derive(Debug, thiserror::Error)]
-#[error("model `{model}` on target `{target}` ({stage}): {source}")]
-pub struct EvalError {
-    pub model: String,
-    pub target: String,
-    pub stage: String,
-    #[source]
-    pub source: ModelError,
+pub enum EvalError {
+    /// The rows at hand do not allow the configured split or folds.
+    #[error("{dataset}: {rows} rows: {err}")]
+    Protocol { dataset: String, rows: usize, err: ProtocolError },
+    /// A model needs more training rows than the split or a fold leaves.
+    #[error("{dataset}: {rows} rows: model `{model}` needs at least {needed} training rows{setting}, but {stage} has {got}")]
+    ModelRows { dataset: String, rows: usize, model: String, needed: usize, setting: String, stage: String, got: usize },
+    /// Standardising gives a value f64 cannot hold.
+    #[error("{dataset}: feature `{column}`: standardising the value {value:e} of dataset row {row} (0-based, one of the {part} rows) with the training mean {mean:e} and scale {scale:e} overflows f64 in the scaler; rescale the feature or set `protocol.standardize: false`")]
+    Scaler { dataset: String, column: String, part: &'static str, row: usize, value: f64, mean: f64, scale: f64 },
+    /// A model failed to fit or predict.
+    #[error("model `{model}` on target `{target}` ({stage}): {source}")]
+    Model { model: String, target: String, stage: String, source: ModelError },
 }
 
 /// Test-row predictions of every target × model.
@@ -62,11 +69,34 @@ struct Prepared {
     test_rows: Vec<usize>,
 }
 
-fn prepare(x: &Matrix, train_rows: Vec<usize>, test_rows: Vec<usize>, standardize: bool) -> Prepared {
+/// A finite value that standardises to a non-finite one: the scaler's
+/// overflow, not bad data.
+#[derive(Debug, Clone, PartialEq)]
+struct Overflow {
+    part: &'static str,
+    /// Dataset row index.
+    row: usize,
+    col: usize,
+    value: f64,
+    mean: f64,
+    scale: f64,
+}
+
+fn prepare(x: &Matrix, train_rows: Vec<usize>, test_rows: Vec<usize>, standardize: bool) -> Result<Prepared, Overflow> {
     let train = x.select_rows(&train_rows);
     let test = x.select_rows(&test_rows);
     let scaler = if standardize { Scaler::fit(&train) } else { Scaler::identity(x.cols()) };
-    Prepared { train: scaler.transform(&train), test: scaler.transform(&test), train_rows, test_rows }
+    let (train_z, test_z) = (scaler.transform(&train), scaler.transform(&test));
+    // Non-finite data itself is left to the models' own checks.
+    for (part, rows, raw, z) in [("training", &train_rows, &train, &train_z), ("test", &test_rows, &test, &test_z)] {
+        if let Some(nf) = z.first_non_finite() {
+            let value = raw.get(nf.row, nf.col);
+            if value.is_finite() {
+                return Err(Overflow { part, row: rows[nf.row], col: nf.col, value, mean: scaler.mean[nf.col], scale: scaler.scale[nf.col] });
+            }
+        }
+    }
+    Ok(Prepared { train: train_z, test: test_z, train_rows, test_rows })
 }
 
 /// The scaler the holdout evaluation uses: fitted on the training rows only.
@@ -83,20 +113,40 @@ fn pick(v: &[f64], rows: &[usize]) -> Vec<f64> {
 pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn Fn(&str)) -> Result<RunOutput, EvalError> {
     let seeds = SeedTree::new(exp.seed);
     let p = &exp.protocol;
-    let split = train_test_split(data.len(), p.test_ratio, &mut seeds.stream("split"));
-    let holdout = prepare(&data.x, split.train.clone(), split.test.clone(), p.standardize);
-    let folds: Vec<Prepared> = if p.cv_folds >= 2 {
-        kfold(split.train.len(), p.cv_folds, &mut seeds.stream("cv"))
-            .into_iter()
-            .map(|f| {
-                let tr = f.train.iter().map(|&i| split.train[i]).collect();
-                let te = f.test.iter().map(|&i| split.train[i]).collect();
-                prepare(&data.x, tr, te, p.standardize)
-            })
-            .collect()
-    } else {
-        Vec::new()
+    let n = data.len();
+    let source = if dataset.source == "simulated" { "simulated dataset".to_string() } else { dataset.source.clone() };
+    let protocol_err = |err: ProtocolError| EvalError::Protocol { dataset: source.clone(), rows: n, err };
+    check_sizes(n, p.test_ratio, p.cv_folds).map_err(protocol_err)?;
+    let scaler_err = |o: Overflow| EvalError::Scaler {
+        dataset: source.clone(),
+        column: data.feature_names.get(o.col).cloned().unwrap_or_else(|| format!("#{}", o.col)),
+        part: o.part,
+        row: o.row,
+        value: o.value,
+        mean: o.mean,
+        scale: o.scale,
     };
+    let split = train_test_split(n, p.test_ratio, &mut seeds.stream("split"));
+    let holdout = prepare(&data.x, split.train.clone(), split.test.clone(), p.standardize).map_err(scaler_err)?;
+    let mut folds: Vec<Prepared> = Vec::new();
+    if p.cv_folds >= 2 {
+        for f in kfold(split.train.len(), p.cv_folds, &mut seeds.stream("cv")).map_err(protocol_err)? {
+            let tr = f.train.iter().map(|&i| split.train[i]).collect();
+            let te = f.test.iter().map(|&i| split.train[i]).collect();
+            folds.push(prepare(&data.x, tr, te, p.standardize).map_err(scaler_err)?);
+        }
+    }
+    // Every model must have enough training rows everywhere, before anything is fitted.
+    for (i, m) in exp.models.iter().enumerate() {
+        let (needed, key) = m.params.min_rows();
+        let smallest = std::iter::once(("the training split".to_string(), holdout.train_rows.len()))
+            .chain(folds.iter().enumerate().map(|(k, f)| (format!("cross-validation fold {k}"), f.train_rows.len())))
+            .min_by_key(|s| s.1);
+        if let Some((stage, got)) = smallest.filter(|s| s.1 < needed) {
+            let setting = key.map_or(String::new(), |k| format!(" (`models[{i}].{k}` = {needed}; at most {got} here)"));
+            return Err(EvalError::ModelRows { dataset: source.clone(), rows: n, model: m.name.clone(), needed, setting, stage, got });
+        }
+    }
 
     let mut results = Vec::new();
     let mut by_target = Vec::new();
@@ -105,7 +155,7 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         let truth = pick(y, &holdout.test_rows);
         let mut preds = Vec::new();
         for m in &exp.models {
-            let err = |stage: String| move |source: ModelError| EvalError { model: m.name.clone(), target: t.name().into(), stage, source };
+            let err = |stage: String| move |source: ModelError| EvalError::Model { model: m.name.clone(), target: t.name().into(), stage, source };
             on_fit(&format!("{} {} (holdout)", t.name(), m.name));
             let (pred, fit_s, predict_s) =
                 fit_predict(m, &holdout, y, seeds.seed_u64(&format!("model/{}/{}/holdout", m.name, t.name()))).map_err(err("holdout".into()))?;
@@ -191,7 +241,7 @@ mod tests {
         }
         assert_eq!(holdout_scaler(&x2, &split), a);
         // And the scaled training rows have mean 0 and sd 1.
-        let p = prepare(&x, split.train.clone(), split.test.clone(), true);
+        let p = prepare(&x, split.train.clone(), split.test.clone(), true).unwrap();
         for j in 0..3 {
             let c = p.train.column(j);
             let (m, s) = mean_std(&c);

@@ -135,7 +135,7 @@ impl Family for AdaBoost {
     }
 
     fn fit(params: &AdaBoostParams, x: &Matrix, y: &[f64], seed: u64) -> Result<AdaBoostModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, 2)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         let data = TreeData::new(Self::NAME, x)?;
         let tp = TreeParams { max_depth: params.max_depth, ..TreeParams::default() };
         let n = x.rows();

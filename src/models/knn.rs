@@ -116,8 +116,12 @@ impl Family for Knn {
         Ok(KnnParams { n_neighbors, weights, metric })
     }
 
+    fn min_rows(params: &KnnParams) -> (usize, Option<&'static str>) {
+        (params.n_neighbors, Some("n_neighbors"))
+    }
+
     fn fit(params: &KnnParams, x: &Matrix, y: &[f64], _seed: u64) -> Result<KnnModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, params.n_neighbors)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         Ok(KnnModel::new(params.clone(), x, y))
     }
 }

@@ -406,7 +406,7 @@ impl Family for Mlp {
     }
 
     fn fit(params: &MlpParams, x: &Matrix, y: &[f64], seed: u64) -> Result<MlpModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, 2)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         let seeds = SeedTree::new(seed);
         let mut units = Vec::with_capacity(params.hidden_layer_sizes.len() + 2);
         units.push(x.cols());

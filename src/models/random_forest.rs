@@ -131,7 +131,7 @@ impl Family for RandomForest {
     }
 
     fn fit(params: &RandomForestParams, x: &Matrix, y: &[f64], seed: u64) -> Result<RandomForestModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, 2)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         params.max_features.resolve(x.cols()).map_err(|message| ModelError::Backend { family: Self::NAME, message })?;
         let data = TreeData::new(Self::NAME, x)?;
         let tp = params.tree_params();

@@ -43,6 +43,12 @@ pub trait Family {
     /// Check `raw`, naming keys as `{key}.{field}` in errors.
     fn check(raw: &Self::Raw, ck: &Checker, key: &str) -> Result<Self::Params, ConfigError>;
 
+    /// Fewest training rows `fit` accepts, and the hyper-parameter that sets
+    /// that number, if one does (checked by `eval::run` before anything is fitted).
+    fn min_rows(_params: &Self::Params) -> (usize, Option<&'static str>) {
+        (2, None)
+    }
+
     /// Fit on `x`, `y`. `seed` drives every random choice the family makes.
     fn fit(params: &Self::Params, x: &Matrix, y: &[f64], seed: u64) -> Result<Self::Model, ModelError>;
 }
@@ -109,6 +115,11 @@ macro_rules! families {
                 match self {
                     $( ModelParams::$variant(p) => serde_json::to_value(p).unwrap_or(serde_json::Value::Null), )*
                 }
+            }
+
+            /// Fewest training rows a fit accepts, and the key that sets it (see [`Family::min_rows`]).
+            pub fn min_rows(&self) -> (usize, Option<&'static str>) {
+                match self { $( ModelParams::$variant(p) => <super::$module::$ty as Family>::min_rows(p), )* }
             }
 
             /// Fit this model on `x`, `y` with `seed`.

@@ -203,7 +203,7 @@ impl Family for XgBoost {
     }
 
     fn fit(params: &XgbParams, x: &Matrix, y: &[f64], seed: u64) -> Result<XgbModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, 2)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         fit_forest(params, x, y, seed).map(|(m, _)| m)
     }
 }
