@@ -27,6 +27,19 @@
 //!
 //! So results equal an exhaustive f64 search with ties broken by the lower
 //! training index (scikit-learn leaves exact ties to its partition algorithm).
+//!
+//! # Extreme values
+//!
+//! If the k-th nearest distance overflows f64 (features near ±1e154 and up,
+//! unstandardised), the exhaustive search ranks distances computed on every row
+//! scaled by one power of two instead (exact, and the neighbours and the
+//! distance weights only depend on ratios of distances). Distance weights follow
+//! scikit-learn's `_get_weights`: weights 1/d, and if any weight is infinite —
+//! d = 0, or a d so small (below ≈ 5.6e-309) that 1/d overflows — those
+//! neighbours are exact matches and share the prediction equally. A weighted
+//! mean whose plain sums overflow is recomputed from weights relative to the
+//! nearest neighbour, as a convex combination, so it is finite whenever the
+//! targets are.
 //! Blocks of queries run in parallel (rayon); each query's answer does not depend
 //! on the thread count. `metric: manhattan` uses the exhaustive search.
 //!
@@ -43,7 +56,7 @@ use serde::{Deserialize, Serialize};
 use super::{check_fit_input, Family, ModelError, Regressor};
 use crate::config::check::{Checker, Sp};
 use crate::config::ConfigError;
-use crate::matrix::Matrix;
+use crate::matrix::{mul_pow2, pow2_above, Matrix};
 
 /// How neighbours' targets are averaged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -51,8 +64,9 @@ use crate::matrix::Matrix;
 pub enum Weights {
     /// Plain mean (scikit-learn default `weights='uniform'`).
     Uniform,
-    /// Weighted by 1/distance; a query at distance 0 from some training rows
-    /// takes the mean of those rows (as scikit-learn).
+    /// Weighted by 1/distance; a query at distance 0 (or one so small that
+    /// 1/distance overflows) from some training rows takes the mean of those
+    /// rows (as scikit-learn).
     Distance,
 }
 
@@ -138,6 +152,8 @@ pub struct KnnModel {
     /// Built once, on the first prediction: like scikit-learn's brute-force
     /// `fit`, which only keeps the array, fitting does no search structure work.
     screen: OnceLock<Screen>,
+    /// Largest magnitude in the training rows, computed only if distances overflow.
+    max_abs: OnceLock<f64>,
 }
 
 /// The screening structure, chosen by the data's sparsity when first needed.
@@ -178,9 +194,16 @@ const SPARSE_DENSITY: f64 = 0.125;
 /// Queries screened per matrix product.
 const BLOCK: usize = 64;
 
+/// Largest `‖q‖² + max ‖t‖²` the f32 screen is trusted with: below it,
+/// `‖q‖² + ‖t‖² − 2 q·t` cannot overflow f32 (|q·t| ≤ ‖q‖ ‖t‖, f32 max ≈ 3.4e38).
+const F32_SAFE_NORM2: f64 = 1e37;
+
+/// The same for the sparse screen's f64 sums (f64 max ≈ 1.8e308).
+const F64_SAFE_NORM2: f64 = 1e306;
+
 impl KnnModel {
     fn new(params: KnnParams, x: &Matrix, y: &[f64]) -> KnnModel {
-        KnnModel { params, n: x.rows(), p: x.cols(), train: x.clone(), y: y.to_vec(), screen: OnceLock::new() }
+        KnnModel { params, n: x.rows(), p: x.cols(), train: x.clone(), y: y.to_vec(), screen: OnceLock::new(), max_abs: OnceLock::new() }
     }
 
     fn screen(&self) -> &Screen {
@@ -263,11 +286,30 @@ impl KnnModel {
         }
     }
 
-    /// The k nearest (distance, index), sorted, by exhaustive search.
+    /// The distance between `q` and training row `j` with both multiplied by
+    /// `2^k` (for distances that overflow f64 unscaled).
+    fn scaled_dist(&self, q: &[f64], j: usize, k: i32) -> f64 {
+        let t = self.train.row(j);
+        let d = |a: &f64, b: &f64| mul_pow2(*a, k) - mul_pow2(*b, k);
+        match self.params.metric {
+            Metric::Euclidean => q.iter().zip(t).map(|(a, b)| d(a, b).powi(2)).sum(),
+            Metric::Manhattan => q.iter().zip(t).map(|(a, b)| d(a, b).abs()).sum(),
+        }
+    }
+
+    /// The k nearest (distance, index), sorted, by exhaustive search. If the
+    /// k-th distance overflows, every distance is taken on rows scaled below 1
+    /// in magnitude instead (see "Extreme values" in the module docs).
     fn exhaustive(&self, q: &[f64]) -> Vec<(f64, usize)> {
-        let mut all: Vec<(f64, usize)> = (0..self.n).map(|j| (self.exact_dist(q, j), j)).collect();
         let k = self.params.n_neighbors;
+        let mut all: Vec<(f64, usize)> = (0..self.n).map(|j| (self.exact_dist(q, j), j)).collect();
         all.select_nth_unstable_by(k - 1, cmp_pair);
+        if !all[k - 1].0.is_finite() {
+            let train_max = *self.max_abs.get_or_init(|| self.train.as_slice().iter().fold(0.0f64, |a, v| a.max(v.abs())));
+            let e = pow2_above(q.iter().fold(train_max, |a, v| a.max(v.abs())));
+            all = (0..self.n).map(|j| (self.scaled_dist(q, j, -e), j)).collect();
+            all.select_nth_unstable_by(k - 1, cmp_pair);
+        }
         all.truncate(k);
         all.sort_unstable_by(cmp_pair);
         all
@@ -275,13 +317,23 @@ impl KnnModel {
 
     /// Combine the neighbours' targets.
     fn aggregate(&self, nb: &[(f64, usize)]) -> f64 {
+        let mean = |js: &mut dyn Iterator<Item = usize>, count: usize| {
+            let ys: Vec<f64> = js.map(|j| self.y[j]).collect();
+            let plain = ys.iter().sum::<f64>() / count as f64;
+            if plain.is_finite() {
+                plain
+            } else {
+                ys.iter().map(|y| y / count as f64).sum()
+            }
+        };
         match self.params.weights {
-            Weights::Uniform => nb.iter().map(|&(_, j)| self.y[j]).sum::<f64>() / nb.len() as f64,
+            Weights::Uniform => mean(&mut nb.iter().map(|&(_, j)| j), nb.len()),
             Weights::Distance => {
                 let dist = |d2: f64| if self.params.metric == Metric::Euclidean { d2.sqrt() } else { d2 };
-                let zeros: Vec<usize> = nb.iter().filter(|&&(d, _)| dist(d) == 0.0).map(|&(_, j)| j).collect();
-                if !zeros.is_empty() {
-                    return zeros.iter().map(|&j| self.y[j]).sum::<f64>() / zeros.len() as f64;
+                // scikit-learn's `_get_weights`: an infinite weight 1/d marks an exact match.
+                let exact: Vec<usize> = nb.iter().filter(|&&(d, _)| (1.0 / dist(d)).is_infinite()).map(|&(_, j)| j).collect();
+                if !exact.is_empty() {
+                    return mean(&mut exact.iter().copied(), exact.len());
                 }
                 let (mut num, mut den) = (0.0, 0.0);
                 for &(d, j) in nb {
@@ -289,7 +341,16 @@ impl KnnModel {
                     num += w * self.y[j];
                     den += w;
                 }
-                num / den
+                let plain = num / den;
+                if plain.is_finite() {
+                    return plain;
+                }
+                // The sums overflowed: weights relative to the nearest, in (0, 1],
+                // normalised, so the result is a convex combination of the targets.
+                let nearest = dist(nb[0].0);
+                let rel: Vec<f64> = nb.iter().map(|&(d, _)| nearest / dist(d)).collect();
+                let total: f64 = rel.iter().sum();
+                nb.iter().zip(&rel).map(|(&(_, j), w)| w / total * self.y[j]).sum()
             }
         }
     }
@@ -351,6 +412,13 @@ impl KnnModel {
         for i in 0..m {
             let qi = &xq[i * p..(i + 1) * p];
             let qn: f32 = q32[i * p..(i + 1) * p].iter().map(|v| v * v).sum();
+            // Norms this large may overflow f32 in the expanded sum (NaN, which
+            // orders anywhere): no screen, an exhaustive search.
+            let norms = qn as f64 + sc.max_norm2;
+            if norms.is_nan() || norms > F32_SAFE_NORM2 {
+                out[i] = self.aggregate(&self.exhaustive(qi));
+                continue;
+            }
             scored.clear();
             let gi = &g[i * n..(i + 1) * n];
             for (j, (&dot, &tn)) in gi.iter().zip(&sc.norms32).enumerate() {
@@ -415,6 +483,11 @@ impl KnnModel {
             list.select_nth_unstable_by(cand, cmp_pair);
             let boundary = list[cand..].iter().fold(f64::INFINITY, |a, e| a.min(e.0));
             let slack = gamma * (qn + sp.max_dnorm) + 1e-12;
+            let norms = qn + sp.max_dnorm;
+            if norms.is_nan() || norms > F64_SAFE_NORM2 {
+                *o = self.aggregate(&self.exhaustive(qi));
+                continue;
+            }
             *o = self.finish(qi, list[..cand].iter().map(|&(_, j)| j), boundary, slack);
         }
     }
@@ -508,6 +581,84 @@ mod tests {
                 assert_eq!(pool.install(|| m.predict_batch(&q)), batch);
             }
         }
+    }
+
+    #[test]
+    fn distances_that_overflow_are_ranked_on_scaled_rows() {
+        // issue 9 §2.5: `absent_fill: 1e154`, `standardize: false` → every squared
+        // distance is inf; distance weights gave 0/0 = NaN and uniform weights
+        // took the lowest indices instead of the nearest rows.
+        let x = Matrix::from_rows(&[[1e300, 1e300], [2e154, 0.0], [0.0, 4e154]]);
+        let y = [1000.0, 10.0, 40.0];
+        let q = Matrix::from_rows(&[[0.0, 0.0]]);
+        let uni = fit(&KnnParams { n_neighbors: 2, ..KnnParams::default() }, &x, &y);
+        assert_eq!(uni.predict(&q).unwrap(), vec![25.0], "the two nearest rows, not the first two");
+        // Weights 1/2e154 and 1/4e154, i.e. 2 : 1.
+        let dist = fit(&KnnParams { n_neighbors: 2, weights: Weights::Distance, ..KnnParams::default() }, &x, &y);
+        let v = dist.predict(&q).unwrap()[0];
+        assert!((v - 20.0).abs() < 1e-9, "{v}");
+        let l1 = fit(&KnnParams { n_neighbors: 2, weights: Weights::Distance, metric: Metric::Manhattan }, &x, &y);
+        let v = l1.predict(&Matrix::from_rows(&[[1e308, -1e308]])).unwrap()[0];
+        assert!(v.is_finite(), "{v}");
+        // Through the screens too: the paper-like encoding with a 1e154 fill, and
+        // the same data divided by 1e150 (distances scale, neighbours and
+        // weights do not) as the reference.
+        let mut r = SeedTree::new(9).stream("knn");
+        let (n, p) = (60, 8);
+        // Two markers, four columns each (present, cx, cy, area); `kinds` 2 = both seen.
+        let row = |r: &mut crate::rng::StreamRng, kinds: u64| -> Vec<f64> {
+            let mut v = vec![1e154; p];
+            let seen = rng::below(r, kinds);
+            for m in 0..2 {
+                let base = 4 * m as usize;
+                if seen == 2 || seen == m {
+                    v[base] = 1.0;
+                    for c in 1..4 {
+                        v[base + c] = 100.0 + 400.0 * rng::uniform01(r);
+                    }
+                } else {
+                    v[base] = 0.0;
+                }
+            }
+            v
+        };
+        let rows: Vec<Vec<f64>> = (0..n).map(|_| row(&mut r, 2)).collect();
+        // A query that sees both markers is 1e154 away from every row.
+        let queries: Vec<Vec<f64>> = (0..30).map(|_| row(&mut r, 3)).collect();
+        let yv: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let shrink = |m: &[Vec<f64>]| Matrix::from_rows(&m.iter().map(|r| r.iter().map(|v| v / 1e150).collect::<Vec<f64>>()).collect::<Vec<_>>());
+        for params in [KnnParams { weights: Weights::Distance, ..KnnParams::default() }, KnnParams::default()] {
+            let big = fit(&params, &Matrix::from_rows(&rows), &yv).predict(&Matrix::from_rows(&queries)).unwrap();
+            let small = fit(&params, &shrink(&rows), &yv).predict(&shrink(&queries)).unwrap();
+            for (a, b) in big.iter().zip(&small) {
+                assert!(a.is_finite() && (a - b).abs() < 1e-9 * b.abs().max(1.0), "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn infinite_weights_are_exact_matches() {
+        // issue 9 §2.9: a Manhattan distance below ≈ 5.6e-309 is not 0, but 1/d
+        // overflows; scikit-learn's `_get_weights` treats infinite weights as
+        // exact matches. We gave inf·y / inf = NaN (or inf).
+        let x = Matrix::from_rows(&[[0.0], [1.0], [2.0]]);
+        let y = [5.0, 10.0, 20.0];
+        let l1 = fit(&KnnParams { n_neighbors: 2, weights: Weights::Distance, metric: Metric::Manhattan }, &x, &y);
+        assert_eq!(l1.predict(&Matrix::from_rows(&[[5e-310]])).unwrap(), vec![5.0]);
+        assert_eq!(l1.predict(&Matrix::from_rows(&[[1e-300]])).unwrap()[0], (5.0 * 1e300 + 10.0) / (1e300 + 1.0));
+        // Two weights of 1e308 each: finite, but their sum overflows.
+        let x = Matrix::from_rows(&[[0.0], [2e-308], [5.0]]);
+        let m = fit(&KnnParams { n_neighbors: 2, weights: Weights::Distance, metric: Metric::Manhattan }, &x, &[2.0, 4.0, 100.0]);
+        assert_eq!(m.predict(&Matrix::from_rows(&[[1e-308]])).unwrap(), vec![3.0]);
+        // Targets whose plain sum overflows.
+        let x = Matrix::from_rows(&[[0.0], [1.0], [2.0]]);
+        let huge = [1.5e308, 1.7e308, 1.6e308];
+        let u = fit(&KnnParams { n_neighbors: 3, ..KnnParams::default() }, &x, &huge);
+        let v = u.predict(&Matrix::from_rows(&[[0.5]])).unwrap()[0];
+        assert!((v / 1.6e308 - 1.0).abs() < 1e-12, "{v}");
+        let d = fit(&KnnParams { n_neighbors: 3, weights: Weights::Distance, ..KnnParams::default() }, &x, &huge);
+        let v = d.predict(&Matrix::from_rows(&[[0.5]])).unwrap()[0];
+        assert!(v.is_finite() && (1.5e308..=1.7e308).contains(&v), "{v}");
     }
 
     #[test]
