@@ -4,6 +4,7 @@
 mod cli;
 mod determinism;
 mod malformed;
+mod numerics;
 mod parity;
 mod report;
 mod shipped;

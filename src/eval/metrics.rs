@@ -1,31 +1,78 @@
 //! Regression metrics (§2.3.2, Table 1), with scikit-learn's conventions.
+//!
+//! # Undefined R²
+//!
+//! R² = 1 − SS_res / SS_tot has no value when the true values have zero
+//! variance (a constant target, or a single test row): scikit-learn's
+//! `r2_score` gives NaN there (with `force_finite=False`, and for fewer than two
+//! samples in any case). vfmbench does not print a number for it either: [`r2`]
+//! returns NaN, which means *undefined* everywhere downstream — `null` in
+//! `run.json` (read back as undefined, see [`Metrics`]), `NaN` in the CSV files,
+//! "undefined" in `report.md`, and a failed cell in `verify`.
+//!
+//! # Overflow
+//!
+//! Each metric is summed plainly (the figures every valid run records). Only if
+//! that overflows f64 (values near ±1e308) is it recomputed on the values
+//! scaled by a power of two (`matrix::mul_pow2`, exact), so finite inputs give
+//! a finite MAE and RMSE unless the error itself exceeds f64.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::matrix::{mul_pow2, pow2_above};
 use crate::sim::geometry::wrap_deg_180;
+
+/// `e` such that every value of `y` and `pred` is below `2^e` in magnitude.
+fn common_pow2(y: &[f64], pred: &[f64]) -> i32 {
+    pow2_above(y.iter().chain(pred).fold(0.0f64, |a, v| a.max(v.abs())))
+}
 
 /// Mean absolute error.
 pub fn mae(y: &[f64], pred: &[f64]) -> f64 {
     assert_eq!(y.len(), pred.len());
-    y.iter().zip(pred).map(|(a, b)| (a - b).abs()).sum::<f64>() / y.len() as f64
+    let plain = y.iter().zip(pred).map(|(a, b)| (a - b).abs()).sum::<f64>() / y.len() as f64;
+    if plain.is_finite() || y.is_empty() {
+        return plain;
+    }
+    let e = common_pow2(y, pred);
+    mul_pow2(y.iter().zip(pred).map(|(a, b)| (mul_pow2(*a, -e) - mul_pow2(*b, -e)).abs()).sum::<f64>() / y.len() as f64, e)
 }
 
 /// Root mean squared error.
 pub fn rmse(y: &[f64], pred: &[f64]) -> f64 {
     assert_eq!(y.len(), pred.len());
-    (y.iter().zip(pred).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / y.len() as f64).sqrt()
+    let plain = (y.iter().zip(pred).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / y.len() as f64).sqrt();
+    if plain.is_finite() || y.is_empty() {
+        return plain;
+    }
+    let e = common_pow2(y, pred);
+    mul_pow2((y.iter().zip(pred).map(|(a, b)| (mul_pow2(*a, -e) - mul_pow2(*b, -e)).powi(2)).sum::<f64>() / y.len() as f64).sqrt(), e)
 }
 
-/// Coefficient of determination `1 − SS_res / SS_tot`. As scikit-learn's
-/// `r2_score` (`force_finite=True`): a constant `y` scores 1 if predicted
-/// exactly, else 0.
-pub fn r2(y: &[f64], pred: &[f64]) -> f64 {
-    assert_eq!(y.len(), pred.len());
+/// `(SS_res, SS_tot)` of `pred` against `y`.
+fn sums_of_squares(y: &[f64], pred: &[f64]) -> (f64, f64) {
     let mean = y.iter().sum::<f64>() / y.len() as f64;
     let ss_tot: f64 = y.iter().map(|v| (v - mean) * (v - mean)).sum();
     let ss_res: f64 = y.iter().zip(pred).map(|(a, b)| (a - b) * (a - b)).sum();
+    (ss_res, ss_tot)
+}
+
+/// Coefficient of determination `1 − SS_res / SS_tot`; NaN (undefined, see
+/// the module docs) when `y` has fewer than 2 values or zero variance.
+pub fn r2(y: &[f64], pred: &[f64]) -> f64 {
+    assert_eq!(y.len(), pred.len());
+    if y.len() < 2 {
+        return f64::NAN;
+    }
+    let (mut ss_res, mut ss_tot) = sums_of_squares(y, pred);
+    if !(ss_res.is_finite() && ss_tot.is_finite()) {
+        // The ratio does not depend on the scale.
+        let e = common_pow2(y, pred);
+        let (ys, ps): (Vec<f64>, Vec<f64>) = y.iter().zip(pred).map(|(a, b)| (mul_pow2(*a, -e), mul_pow2(*b, -e))).unzip();
+        (ss_res, ss_tot) = sums_of_squares(&ys, &ps);
+    }
     if ss_tot == 0.0 {
-        return if ss_res == 0.0 { 1.0 } else { 0.0 };
+        return f64::NAN;
     }
     1.0 - ss_res / ss_tot
 }
@@ -51,6 +98,8 @@ pub fn regression_line(y: &[f64], pred: &[f64]) -> (f64, f64) {
 /// The metrics reported per target and model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
+    /// NaN = undefined (serialised as `null`, and `null` is read back as NaN).
+    #[serde(deserialize_with = "nan_if_null")]
     pub r2: f64,
     pub mae: f64,
     pub rmse: f64,
@@ -60,9 +109,25 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// R², or `None` where it is undefined.
+    pub fn r2_defined(&self) -> Option<f64> {
+        (!self.r2.is_nan()).then_some(self.r2)
+    }
+
     pub fn compute(y: &[f64], pred: &[f64], angular: bool) -> Metrics {
         Metrics { r2: r2(y, pred), mae: mae(y, pred), rmse: rmse(y, pred), circular_mae: angular.then(|| circular_mae_deg(y, pred)) }
     }
+}
+
+/// A number, or `null` read as NaN: how an undefined R² comes back from JSON.
+pub fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// For optional R² summaries: absent stays `None`, `null` is `Some(NaN)`
+/// (defined folds averaged with an undefined one), a number is itself.
+pub fn some_nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    Ok(Some(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN)))
 }
 
 /// Mean and population standard deviation (numpy's default `ddof=0`).
@@ -90,11 +155,50 @@ mod tests {
         // SS_tot = 5, SS_res = 2.25 → R² = .55
         assert!((r2(&y, &p) - 0.55).abs() < 1e-15);
         assert_eq!(r2(&y, &y), 1.0);
-        assert_eq!(r2(&[2.0, 2.0], &[2.0, 2.0]), 1.0);
-        assert_eq!(r2(&[2.0, 2.0], &[2.0, 3.0]), 0.0);
         // Predicting the mean gives 0; worse than the mean is negative.
         assert_eq!(r2(&y, &[2.5; 4]), 0.0);
         assert!(r2(&y, &[4.0, 3.0, 2.0, 1.0]) < 0.0);
+    }
+
+    #[test]
+    fn r2_is_undefined_without_variance() {
+        // scikit-learn: NaN for fewer than two samples; NaN (perfect) or -inf
+        // (imperfect) for a constant truth with `force_finite=False`. We used to
+        // print 1 or 0 here, which reads as a perfect or a useless model.
+        assert!(r2(&[2.0, 2.0], &[2.0, 2.0]).is_nan());
+        assert!(r2(&[2.0, 2.0], &[2.0, 3.0]).is_nan());
+        assert!(r2(&[5.0], &[5.0]).is_nan() && r2(&[5.0], &[4.0]).is_nan());
+        assert!(r2(&[], &[]).is_nan());
+        let m = Metrics::compute(&[3.0; 4], &[3.0, 3.5, 3.0, 2.0], false);
+        assert_eq!((m.r2_defined(), m.mae), (None, 0.375));
+        assert_eq!(Metrics::compute(&[1.0, 3.0], &[1.0, 3.0], false).r2_defined(), Some(1.0));
+    }
+
+    #[test]
+    fn undefined_r2_survives_json() {
+        let m = Metrics { r2: f64::NAN, mae: 0.5, rmse: 0.75, circular_mae: None };
+        let json = serde_json::to_string(&m).unwrap();
+        assert_eq!(json, r#"{"r2":null,"mae":0.5,"rmse":0.75}"#);
+        let back: Metrics = serde_json::from_str(&json).unwrap();
+        assert!(back.r2.is_nan() && back.mae == 0.5);
+        let defined: Metrics = serde_json::from_str(r#"{"r2":0.25,"mae":0.5,"rmse":0.75}"#).unwrap();
+        assert_eq!(defined.r2, 0.25);
+        assert!(serde_json::from_str::<Metrics>(r#"{"r2":"x","mae":0.5,"rmse":0.75}"#).is_err());
+    }
+
+    #[test]
+    fn metrics_do_not_overflow_on_huge_values() {
+        // Values near ±1e300: the squares overflow f64, the metrics need not.
+        let y = [1e300, -1e300, 2e300, 0.0];
+        let p = [1.5e300, -1e300, 1e300, 0.0];
+        assert!((mae(&y, &p) / 3.75e299 - 1.0).abs() < 1e-12);
+        assert!((rmse(&y, &p) / (1.25f64 / 4.0).sqrt() / 1e300 - 1.0).abs() < 1e-12);
+        // SS_res = 1.25e600, SS_tot = 5e600 → R² = 0.75.
+        assert!((r2(&y, &p) - 0.75).abs() < 1e-12, "{}", r2(&y, &p));
+        // Differences that overflow: 1e308 − (−1e308).
+        assert!((mae(&[1e308, 0.0], &[-1e308, 0.0]) / 1e308 - 1.0).abs() < 1e-12);
+        assert!(r2(&[1e308, -1e308], &[-1e308, 1e308]).is_finite());
+        assert!(r2(&[1e308, 1e308], &[1e308, 1e308]).is_nan(), "constant, even where the plain mean overflows");
     }
 
     #[test]

@@ -93,10 +93,11 @@ pub struct ModelResult {
     /// Wall seconds to predict all test rows (one batch).
     pub predict_s: f64,
     pub cv: Vec<FoldResult>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// NaN (`null` in JSON) when a fold's R² is undefined.
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "super::metrics::some_nan_if_null")]
     pub cv_r2_mean: Option<f64>,
     /// Population standard deviation over folds.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "super::metrics::some_nan_if_null")]
     pub cv_r2_std: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cv_mae_mean: Option<f64>,

@@ -115,7 +115,11 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
     if preds_path.exists() {
         let preds = read_predictions(&preds_path)?;
         for (t, (truth, models)) in &preds {
-            let Some(best) = rec.results.iter().filter(|r| r.target == t.name()).max_by(|a, b| a.holdout.r2.total_cmp(&b.holdout.r2)) else { continue };
+            // The best by R² among the models whose R² is defined.
+            let Some(best) = rec.results.iter().filter(|r| r.target == t.name() && !r.holdout.r2.is_nan()).max_by(|a, b| a.holdout.r2.total_cmp(&b.holdout.r2))
+            else {
+                continue;
+            };
             let Some((_, best_pred)) = models.iter().find(|(m, _)| *m == best.model) else { continue };
             let fig = scatter(&Scatter {
                 title: format!("{} prediction with {} (cf. paper Figure {})", t.name(), best.model, figure_number(*t)),

@@ -2,6 +2,9 @@
 //! the tolerance and whether it holds; per table, the ranking by R²; and the
 //! "proposed method" row of Table 6 computed from the run. Shared by `report`
 //! (which prints it) and `verify` (which turns it into an exit code).
+//!
+//! An undefined R² (NaN, see `eval::metrics`) fails its cell with a message that
+//! says so, and has no place in a ranking by R².
 
 use crate::config::Target;
 use crate::eval::{ModelResult, RunRecord};
@@ -27,7 +30,13 @@ impl CellCheck {
         self.ours.as_ref().map(|o| o.holdout.r2 - self.paper.r2)
     }
 
-    /// Within tolerance (`None` when our entry is missing).
+    /// Our entry exists but its R² is undefined.
+    pub fn undefined(&self) -> bool {
+        self.ours.as_ref().is_some_and(|o| o.holdout.r2.is_nan())
+    }
+
+    /// Within tolerance (`None` when our entry is missing; `Some(false)` when
+    /// its R² is undefined).
     pub fn within(&self) -> Option<bool> {
         self.delta_r2().map(|d| d.abs() <= self.tolerance + 1e-12)
     }
@@ -73,6 +82,15 @@ impl Comparison {
                     c.paper.model,
                     c.model,
                     c.target.name()
+                )),
+                (Some(_), _) if c.undefined() => out.push(format!(
+                    "Table {} ({}) {}: R² of `{}` is undefined (the test values of {} have zero variance), so it cannot be compared with the published {:.3}",
+                    c.table,
+                    c.target.name(),
+                    c.paper.model,
+                    c.model,
+                    c.target.name(),
+                    c.paper.r2
                 )),
                 (Some(d), Some(false)) => out.push(format!(
                     "Table {} ({}) {}: R² {:.4} vs published {:.3}, ΔR² {:+.4} outside ±{}",
@@ -123,8 +141,11 @@ pub fn compare(rec: &RunRecord, tables: &[PublishedTable], tol: &Tolerances) -> 
         }
         let mut paper: Vec<&PublishedRow> = t.rows.iter().collect();
         paper.sort_by(|a, b| b.r2.total_cmp(&a.r2));
-        let mut ours: Vec<(String, f64)> =
-            cells.iter().filter(|c| c.table == t.number).filter_map(|c| c.ours.as_ref().map(|o| (c.paper.model.clone(), o.holdout.r2))).collect();
+        let mut ours: Vec<(String, f64)> = cells
+            .iter()
+            .filter(|c| c.table == t.number)
+            .filter_map(|c| c.ours.as_ref().and_then(|o| o.holdout.r2_defined()).map(|r2| (c.paper.model.clone(), r2)))
+            .collect();
         ours.sort_by(|a, b| b.1.total_cmp(&a.1));
         let ran: Vec<&str> = ours.iter().map(|o| o.0.as_str()).collect();
         rankings.push(RankingCheck {

@@ -1,4 +1,6 @@
-//! `report.md` and `report.csv`: each published table beside ours.
+//! `report.md` and `report.csv`: each published table beside ours. An
+//! undefined R² (NaN) is written "undefined" in `report.md` and `NaN` in
+//! `report.csv`, never as a number.
 
 use std::fmt::Write as _;
 
@@ -10,6 +12,24 @@ use super::paper::Table6Row;
 fn f(v: f64, d: usize) -> String {
     if v.is_finite() {
         format!("{v:.d$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// An R² to `d` decimals, or "undefined".
+fn r2f(v: f64, d: usize) -> String {
+    if v.is_nan() {
+        "undefined".into()
+    } else {
+        f(v, d)
+    }
+}
+
+/// A ΔR² with its sign, or "–" when either side is undefined.
+fn delta(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:+.4}")
     } else {
         "–".into()
     }
@@ -94,12 +114,12 @@ pub fn baseline_section(rec: &RunRecord, other: &RunRecord, other_dir: &str) -> 
         let Some(o) = other.results.iter().find(|o| o.target == r.target && o.model == r.model) else { continue };
         let _ = writeln!(
             s,
-            "| {} | `{}` | {} | {} | {:+.4} | {} | {} |",
+            "| {} | `{}` | {} | {} | {} | {} | {} |",
             r.target,
             r.model,
-            f(r.holdout.r2, 4),
-            f(o.holdout.r2, 4),
-            r.holdout.r2 - o.holdout.r2,
+            r2f(r.holdout.r2, 4),
+            r2f(o.holdout.r2, 4),
+            delta(r.holdout.r2 - o.holdout.r2),
             f(r.holdout.mae, 3),
             f(o.holdout.mae, 3)
         );
@@ -153,7 +173,9 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
                 Some(false) => "✗",
                 None => "missing",
             };
-            let cv = o.and_then(|o| o.cv_r2_mean.zip(o.cv_r2_std)).map_or("–".into(), |(m, sd)| format!("{} ± {}", f(m, 4), f(sd, 4)));
+            let cv =
+                o.and_then(|o| o.cv_r2_mean.zip(o.cv_r2_std))
+                    .map_or("–".into(), |(m, sd)| if m.is_nan() { r2f(m, 4) } else { format!("{} ± {}", f(m, 4), f(sd, 4)) });
             let _ = writeln!(
                 s,
                 "| {} | `{}` | {} | {} | {} | {} | {} | ±{} | {} | {} | {} | {} | {} | {} |",
@@ -161,9 +183,9 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
                 c.model,
                 o.map_or("–".into(), |o| f(o.holdout.mae, 3)),
                 f(c.paper.mae, 3),
-                o.map_or("–".into(), |o| f(o.holdout.r2, 4)),
+                o.map_or("–".into(), |o| r2f(o.holdout.r2, 4)),
                 f(c.paper.r2, 3),
-                c.delta_r2().map_or("–".into(), |d| format!("{d:+.4}")),
+                c.delta_r2().map_or("–".into(), delta),
                 c.tolerance,
                 ok,
                 cv,
@@ -206,8 +228,8 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
                 r.model,
                 r.family,
                 f(r.holdout.mae, 3),
-                f(r.holdout.r2, 4),
-                r.cv_r2_mean.map_or("–".into(), |v| f(v, 4)),
+                r2f(r.holdout.r2, 4),
+                r.cv_r2_mean.map_or("–".into(), |v| r2f(v, 4)),
                 f(r.fit_s, 3),
                 f(r.predict_s, 3)
             );
@@ -268,7 +290,8 @@ fn variants_paragraph(s: &mut String, cmp: &Comparison) {
                 .iter()
                 .filter_map(|c| {
                     let r = cmp.extra.iter().chain(c.ours.iter()).find(|r| r.model == model && r.target == c.target.name())?;
-                    Some((r.holdout.r2 - c.paper.r2).abs())
+                    // An undefined R² has no gap to the published one.
+                    r.holdout.r2_defined().map(|r2| (r2 - c.paper.r2).abs())
                 })
                 .collect();
             (!gaps.is_empty()).then(|| (gaps.iter().sum::<f64>() / gaps.len() as f64, gaps.len()))
