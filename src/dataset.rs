@@ -13,7 +13,7 @@
 //! |---|---|
 //! | `flight`, `step` | metadata: flight index and step within it (non-negative integers; never features) |
 //! | `x_m`, `y_m`, `z_m` | true drone position, metres, world frame |
-//! | `yaw_deg` | true heading, degrees in [0, 360), counter-clockwise from +x |
+//! | `yaw_deg` | true heading, degrees in [0, 360), counter-clockwise from +x (a value outside is refused, not wrapped) |
 //! | `m{id}_present`, `m{id}_cx`, `m{id}_cy`, `m{id}_area` for each id | features (see `features`) |
 //! | `compass_deg` | only with `features.compass: true` |
 //!
@@ -61,6 +61,8 @@ pub enum DatasetError {
     Parse { path: PathBuf, line: u64, column: String, value: String },
     #[error("{path}:{line}: column `{column}`: {value} is not allowed (values must be finite)")]
     NonFinite { path: PathBuf, line: u64, column: String, value: String },
+    #[error("{path}:{line}: column `{column}`: {value} is outside {allowed}")]
+    OutOfRange { path: PathBuf, line: u64, column: String, value: String, allowed: &'static str },
     #[error("{path}:{line}: column `{column}`: {value:?} must be a non-negative integer")]
     Meta { path: PathBuf, line: u64, column: String, value: String },
     #[error("{path}: malformed CSV: {err}")]
@@ -165,6 +167,15 @@ impl Dataset {
                 let v: f64 = field.parse().map_err(|_| DatasetError::Parse { path: p(), line, column: expected[j].clone(), value: field.to_string() })?;
                 if !v.is_finite() {
                     return Err(DatasetError::NonFinite { path: p(), line, column: expected[j].clone(), value: field.to_string() });
+                }
+                if j == 5 && !(0.0..360.0).contains(&v) {
+                    return Err(DatasetError::OutOfRange {
+                        path: p(),
+                        line,
+                        column: expected[j].clone(),
+                        value: field.to_string(),
+                        allowed: "[0, 360) (the true heading in degrees; wrap it before import)",
+                    });
                 }
                 if j < 6 {
                     targets[j - 2].push(v);
@@ -273,6 +284,14 @@ mod tests {
         assert!(e.contains("not allowed"), "{e}");
         let e = err(&format!("{header}\n{row}\n1,2,3\n"));
         assert!(e.contains("data.csv:3: expected 14 fields, found 3"), "{e}");
+        // Yaw outside [0, 360) was accepted silently (issue 9 §2).
+        for bad in ["360", "-0.5", "720.25", "1e300"] {
+            let e = err(&format!("{header}\n{row}\n{}\n", row.replacen(",359.5,", &format!(",{bad},"), 1)));
+            assert!(e.contains(&format!("data.csv:3: column `yaw_deg`: {bad} is outside [0, 360)")), "{e}");
+        }
+        for ok in ["0", "-0", "359.99999999999994"] {
+            assert!(Dataset::parse_csv(&format!("{header}\n{}\n", row.replacen(",359.5,", &format!(",{ok},"), 1)), Path::new("d.csv"), &enc()).is_ok(), "{ok}");
+        }
         let e = err(&format!("{header}\n-1{}\n", &row[1..]));
         assert!(e.contains("`flight`") && e.contains("non-negative integer"), "{e}");
         let e = Dataset::read_csv(Path::new("/nonexistent/x.csv"), &enc()).unwrap_err().to_string();
