@@ -39,7 +39,9 @@
 //! round, large tree nodes search features in parallel with an order-fixed
 //! reduction, so the model does not depend on the thread count. Deviations:
 //! scikit-learn's random numbers (see `tree`); the base tree's other
-//! hyper-parameters stay at scikit-learn's defaults.
+//! hyper-parameters stay at scikit-learn's defaults; targets of magnitude
+//! ≥ 2^500 are fitted scaled by a power of two and predicted back
+//! (`tree::scale_targets`) where scikit-learn's sums overflow.
 //!
 //! # Why hand-written
 //!
@@ -58,7 +60,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::tree::{block_rows, check_max_depth, present, RowBlock, Tree, TreeData, TreeParams};
+use super::tree::{block_rows, check_max_depth, present, scale_targets, unscale, RowBlock, Tree, TreeData, TreeParams};
 use super::{check_fit_input, Family, ModelError, Regressor};
 use crate::config::check::{Checker, Interval, Sp};
 use crate::config::ConfigError;
@@ -137,6 +139,8 @@ impl Family for AdaBoost {
     fn fit(params: &AdaBoostParams, x: &Matrix, y: &[f64], seed: u64) -> Result<AdaBoostModel, ModelError> {
         check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         let data = TreeData::new(Self::NAME, x)?;
+        let (y, y_exp) = scale_targets(y);
+        let y = &y[..];
         let tp = TreeParams { max_depth: params.max_depth, ..TreeParams::default() };
         let n = x.rows();
         let seeds = SeedTree::new(seed);
@@ -196,7 +200,7 @@ impl Family for AdaBoost {
                 w.iter_mut().for_each(|v| *v /= total);
             }
         }
-        Ok(AdaBoostModel { params: params.clone(), trees, weights, errors, n_features: x.cols() })
+        Ok(AdaBoostModel { params: params.clone(), trees, weights, errors, n_features: x.cols(), y_exp })
     }
 }
 
@@ -233,6 +237,8 @@ pub struct AdaBoostModel {
     weights: Vec<f64>,
     errors: Vec<f64>,
     n_features: usize,
+    /// The trees predict `y · 2^-y_exp` (see `tree::scale_targets`).
+    y_exp: i32,
 }
 
 /// Estimators up to which the weighted median sorts on the stack.
@@ -283,7 +289,7 @@ impl AdaBoostModel {
         for ((b, &p), &w) in buf.iter_mut().zip(preds.iter()).zip(&self.weights) {
             *b = (p, w);
         }
-        weighted_median(buf)
+        unscale(weighted_median(buf), self.y_exp)
     }
 }
 
@@ -320,7 +326,7 @@ impl Regressor for AdaBoostModel {
                 for (t, bt) in buf.iter_mut().enumerate() {
                     *bt = (preds[t * n + r], self.weights[t]);
                 }
-                *v = weighted_median(&mut buf);
+                *v = unscale(weighted_median(&mut buf), self.y_exp);
             }
         });
         out

@@ -14,6 +14,8 @@
 //! Adding a family = one file here + one line in [`registry`]'s `families!` list.
 
 pub mod adaboost;
+#[cfg(test)]
+mod hostile_tests;
 pub mod knn;
 pub mod mlp;
 pub mod random_forest;
@@ -40,6 +42,8 @@ pub enum ModelError {
     TooFewRows { family: &'static str, needed: usize, got: usize },
     #[error("the model was fitted on {expected} features but x has {got}")]
     FeatureCount { expected: usize, got: usize },
+    #[error("the prediction for row {row} of x is {value}: it overflows f64 (the row lies far outside the range of the training data)")]
+    PredictionOverflow { row: usize, value: f64 },
     #[error("{family}: {message}")]
     Backend { family: &'static str, message: String },
 }
@@ -59,7 +63,10 @@ pub trait Regressor: Send + Sync {
         x.iter_rows().map(|r| self.predict_row(r)).collect()
     }
 
-    /// Predict with validation: column count and finiteness.
+    /// Predict with validation: column count and finiteness of the input, and
+    /// of every prediction (a model that extrapolates linearly, as the MLP does,
+    /// can overflow on rows far outside its training range; that is an error,
+    /// never an inf or NaN handed on).
     fn predict(&self, x: &Matrix) -> Result<Vec<f64>, ModelError> {
         if x.cols() != self.n_features() {
             return Err(ModelError::FeatureCount { expected: self.n_features(), got: x.cols() });
@@ -67,7 +74,11 @@ pub trait Regressor: Send + Sync {
         if let Some(nf) = x.first_non_finite() {
             return Err(ModelError::NonFinite { what: "x", row: nf.row, col: nf.col, value: nf.value });
         }
-        Ok(self.predict_batch(x))
+        let pred = self.predict_batch(x);
+        if let Some(row) = pred.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::PredictionOverflow { row, value: pred[row] });
+        }
+        Ok(pred)
     }
 }
 

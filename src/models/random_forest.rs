@@ -25,7 +25,9 @@
 //! thread count. Deviations from scikit-learn: its random numbers (see `tree`),
 //! and `min_samples_split` / `min_samples_leaf` are integers only (no
 //! fractions); `max_samples`, `oob_score`, `criterion` other than
-//! squared error are not offered.
+//! squared error are not offered; targets of magnitude ≥ 2^500 are fitted
+//! scaled by a power of two and predicted back (`tree::scale_targets`) where
+//! scikit-learn's sums overflow.
 //!
 //! # Why hand-written
 //!
@@ -45,7 +47,9 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::tree::{block_rows, check_max_depth, check_max_features, present, MaxFeatures, RawMaxFeatures, RowBlock, Tree, TreeData, TreeParams};
+use super::tree::{
+    block_rows, check_max_depth, check_max_features, present, scale_targets, unscale, MaxFeatures, RawMaxFeatures, RowBlock, Tree, TreeData, TreeParams,
+};
 use super::{check_fit_input, Family, ModelError, Regressor};
 use crate::config::check::{Checker, Sp};
 use crate::config::ConfigError;
@@ -134,6 +138,8 @@ impl Family for RandomForest {
         check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         params.max_features.resolve(x.cols()).map_err(|message| ModelError::Backend { family: Self::NAME, message })?;
         let data = TreeData::new(Self::NAME, x)?;
+        let (y, y_exp) = scale_targets(y);
+        let y = &y[..];
         let tp = params.tree_params();
         let n = x.rows();
         let seeds = SeedTree::new(seed);
@@ -145,7 +151,7 @@ impl Family for RandomForest {
                 Tree::fit_prepared(&tp, &data, y, counts.as_deref(), &mut rng, false)
             })
             .collect::<Result<Vec<Tree>, ModelError>>()?;
-        Ok(RandomForestModel { params: params.clone(), trees, n_features: x.cols() })
+        Ok(RandomForestModel { params: params.clone(), trees, n_features: x.cols(), y_exp })
     }
 }
 
@@ -164,6 +170,8 @@ pub struct RandomForestModel {
     params: RandomForestParams,
     trees: Vec<Tree>,
     n_features: usize,
+    /// The trees predict `y · 2^-y_exp` (see `tree::scale_targets`).
+    y_exp: i32,
 }
 
 impl RandomForestModel {
@@ -183,7 +191,7 @@ impl Regressor for RandomForestModel {
 
     fn predict_row(&self, row: &[f64]) -> f64 {
         debug_assert_eq!(row.len(), self.n_features);
-        Tree::sum_many(&self.trees, row) / self.trees.len() as f64
+        unscale(Tree::sum_many(&self.trees, row) / self.trees.len() as f64, self.y_exp)
     }
 
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
@@ -198,7 +206,7 @@ impl Regressor for RandomForestModel {
                 o.iter_mut().zip(&one).for_each(|(v, p)| *v += p);
             }
             let nt = self.trees.len() as f64;
-            o.iter_mut().for_each(|v| *v /= nt);
+            o.iter_mut().for_each(|v| *v = unscale(*v / nt, self.y_exp));
         });
         out
     }

@@ -82,7 +82,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::{check_fit_input, ModelError, Regressor};
 use crate::config::check::{pos_of, Checker, Sp};
 use crate::config::ConfigError;
-use crate::matrix::Matrix;
+use crate::matrix::{mul_pow2, pow2_above, Matrix};
 use crate::rng::{below, shuffle, StreamRng};
 
 /// scikit-learn `_partitioner.pxd`: values closer than this (in `f32`) are not
@@ -91,6 +91,40 @@ pub const FEATURE_THRESHOLD: f32 = 1e-7;
 
 /// scikit-learn `_tree.pyx`: impurity at or below this makes a leaf.
 const EPSILON: f64 = f64::EPSILON;
+
+/// Targets from this magnitude (2^500 ≈ 3.3e150) on would overflow the split
+/// search's sums of squares; the ensembles fit them scaled (see [`scale_targets`]).
+const TARGET_SCALE_FROM: i32 = 500;
+
+/// The binary exponent the largest scaled target is brought just below.
+const TARGET_SCALED_TO: i32 = 100;
+
+/// `y`, or — if its magnitude reaches 2^500 — `y · 2^-k` with the largest
+/// magnitude just below 2^100, and `k` (0 when unscaled). Power-of-two scaling
+/// is exact, and a tree's splits and leaf means scale with it, so a tree fitted
+/// on the scaled targets, its predictions multiplied back by `2^k` ([`unscale`]),
+/// is the tree the unscaled targets describe, without overflow. scikit-learn
+/// overflows here instead.
+pub fn scale_targets(y: &[f64]) -> (std::borrow::Cow<'_, [f64]>, i32) {
+    let e = pow2_above(y.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+    if !(TARGET_SCALE_FROM..=1024).contains(&e) {
+        // Small targets, or a non-finite one (refused by the fit's own checks).
+        return (std::borrow::Cow::Borrowed(y), 0);
+    }
+    let k = e - TARGET_SCALED_TO;
+    (std::borrow::Cow::Owned(y.iter().map(|v| mul_pow2(*v, -k)).collect()), k)
+}
+
+/// A prediction of a model fitted on [`scale_targets`]' output, back in the
+/// targets' units.
+#[inline]
+pub fn unscale(v: f64, k: i32) -> f64 {
+    if k == 0 {
+        v
+    } else {
+        mul_pow2(v, k)
+    }
+}
 
 /// Nodes with fewer feature-list entries to scan (or to partition) than this
 /// are handled on one thread even when parallel search is enabled.
@@ -286,7 +320,11 @@ impl TreeData {
             let (row, col) = (pos / p.max(1), pos % p.max(1));
             return Err(ModelError::Backend {
                 family,
-                message: format!("x[{row}, {col}] = {} is outside the 32-bit float range trees compute in", x.as_slice()[pos]),
+                message: format!(
+                    "x[{row}, {col}] = {:e} is outside the 32-bit float range trees compute in (|v| <= {:e}), as scikit-learn's trees refuse it",
+                    x.as_slice()[pos],
+                    f32::MAX
+                ),
             });
         }
         // Column-major f32 copy (one pass over the rows), then sort each column.

@@ -328,7 +328,7 @@ fn to_f32(what: &'static str, v: f64, row: usize, col: usize) -> Result<f32, Mod
     if s.is_finite() {
         Ok(s)
     } else {
-        Err(backend(format!("{what} at row {row}, column {col} is {v}, outside single precision (|v| <= {:e}), which xgboost stores its data in", f32::MAX)))
+        Err(backend(format!("{what} at row {row}, column {col} is {v:e}, outside single precision (|v| <= {:e}), which xgboost stores its data in", f32::MAX)))
     }
 }
 
