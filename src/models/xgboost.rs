@@ -203,7 +203,7 @@ impl Family for XgBoost {
     }
 
     fn fit(params: &XgbParams, x: &Matrix, y: &[f64], seed: u64) -> Result<XgbModel, ModelError> {
-        check_fit_input(Self::NAME, x, y, 2)?;
+        check_fit_input(Self::NAME, x, y, Self::min_rows(params).0)?;
         fit_forest(params, x, y, seed).map(|(m, _)| m)
     }
 }
@@ -328,7 +328,7 @@ fn to_f32(what: &'static str, v: f64, row: usize, col: usize) -> Result<f32, Mod
     if s.is_finite() {
         Ok(s)
     } else {
-        Err(backend(format!("{what} at row {row}, column {col} is {v}, outside single precision (|v| <= {:e}), which xgboost stores its data in", f32::MAX)))
+        Err(backend(format!("{what} at row {row}, column {col} is {v:e}, outside single precision (|v| <= {:e}), which xgboost stores its data in", f32::MAX)))
     }
 }
 
