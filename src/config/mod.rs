@@ -645,6 +645,7 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
             let p = top_key_pos(ck.src, "world");
             return Err(ck.invalid("world", p, "(rack settings)", msg));
         }
+        check_planner_grid(sim, raw, ck)?;
     }
 
     let n_markers_sim = source_markers(&source);
@@ -754,6 +755,44 @@ fn check_flights(raw: Option<&RawFlights>, ck: &Checker) -> Result<FlightConfig,
         tilt_deg: ck.f64_in("flights.oscillation.tilt_deg", &o.and_then(|o| o.tilt_deg.clone()), d::TILT_DEG, Interval::closed(0.0, 45.0))?,
     };
     Ok(FlightConfig { count, samples, step_m, yaw_step_deg, altitude_m, clearance_m, max_steps, oscillation })
+}
+
+/// The flight planner's lattice (`sim::flight`) must stay within
+/// `MAX_PLANNER_CELLS`: its time and memory grow with (hall / step)².
+fn check_planner_grid(sim: &SimConfig, raw: &RawExperiment, ck: &Checker) -> Result<(), ConfigError> {
+    use crate::sim::flight::{planner_cells, planner_side_cells, MAX_PLANNER_CELLS};
+    let ([hx, hy, _], step, cl) = (sim.world.hall_m, sim.flights.step_m, sim.flights.clearance_m);
+    let cells = planner_cells(sim.world.hall_m, step, cl);
+    if cells <= MAX_PLANNER_CELLS as f64 {
+        return Ok(());
+    }
+    // The smallest step that fits: (ax/s + 1)(ay/s + 1) = limit, solved for 1/s,
+    // rounded up in its 3rd significant digit so that it does fit.
+    let (ax, ay, n) = (hx - 2.0 * cl, hy - 2.0 * cl, MAX_PLANNER_CELLS as f64);
+    let u = (-(ax + ay) + ((ax + ay).powi(2) + 4.0 * ax * ay * (n - 1.0)).sqrt()) / (2.0 * ax * ay);
+    let min_step = round_up_3(1.0 / u);
+    let big = |v: f64| if v < 1e15 { format!("{v:.0}") } else { format!("{v:.3e}") };
+    let why = format!(
+        "the flight planner's grid, (floor((hall_x - 2*clearance) / step) + 1) x (floor((hall_y - 2*clearance) / step) + 1) = {} x {} = {} cells \
+         for hall_x {hx} m and hall_y {hy} m (world.hall_m), flights.clearance_m {cl} and flights.step_m {step}, exceeds the limit of {MAX_PLANNER_CELLS} cells \
+         (time and memory grow with it); use flights.step_m >= {min_step} m for this hall, or a smaller world.hall_m",
+        big(planner_side_cells(hx, step, cl)),
+        big(planner_side_cells(hy, step, cl)),
+        big(cells),
+    );
+    let step_pos = raw.flights.as_ref().and_then(|f| f.value.step_m.as_ref()).map(pos_of);
+    let hall_pos = raw.world.as_ref().and_then(|w| w.value.hall_m.as_ref()).map(pos_of);
+    // Blame the step when it was set (or nothing was), else the hall.
+    Err(match (step_pos, hall_pos) {
+        (None, Some(p)) => ck.invalid("world.hall_m", p, format!("{:?}", sim.world.hall_m), why),
+        (p, _) => ck.invalid("flights.step_m", p.unwrap_or(Pos::UNKNOWN), step, why),
+    })
+}
+
+/// `v` rounded up to 3 significant digits.
+fn round_up_3(v: f64) -> f64 {
+    let scale = 10f64.powi(2 - v.abs().log10().floor() as i32);
+    (v * scale).ceil() / scale
 }
 
 fn check_camera(raw: Option<&RawCamera>, ck: &Checker) -> Result<CameraConfig, ConfigError> {

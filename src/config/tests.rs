@@ -130,6 +130,28 @@ fn flight_rules() {
     rejects("flights:\n  oscillation:\n    wobble: 1\n", "", 3, "unknown key `wobble` in `flights.oscillation`");
 }
 
+/// The planner's grid (hall / step)² is capped: `step_m: 1e-9` aborted on an
+/// impossible allocation, a 1000 m hall took 2 GB and minutes for 5 flights.
+#[test]
+fn planner_grid_rules() {
+    rejects(
+        "flights:\n  step_m: 1.0e-9\n",
+        "flights.step_m",
+        2,
+        "= 9400000001 x 14400000001 = 1.354e20 cells for hall_x 10 m and hall_y 15 m (world.hall_m), flights.clearance_m 0.3 and flights.step_m 0.000000001, exceeds the limit of 4000000 cells",
+    );
+    rejects("flights:\n  step_m: 0.001\n", "flights.step_m", 2, "9401 x 14401 = 135383801 cells");
+    rejects("flights:\n  step_m: 0.001\n", "flights.step_m", 2, "use flights.step_m >= 0.00583 m for this hall");
+    rejects("world:\n  hall_m: [1000, 1000, 5]\n", "world.hall_m", 2, "19989 x 19989 = 399560121 cells");
+    rejects("world:\n  hall_m: [1000, 1000, 5]\n", "world.hall_m", 2, "use flights.step_m >= 0.5 m");
+    // With both set, the step is named.
+    rejects("world:\n  hall_m: [1000, 1000, 5]\nflights:\n  step_m: 0.05\n", "flights.step_m", 4, "exceeds the limit");
+    // The suggested step fits, and the limit admits a 100 m hall at 5 cm.
+    for ok in ["flights:\n  step_m: 0.00583\n", "world:\n  hall_m: [100, 100, 5]\n", "world:\n  hall_m: [1000, 1000, 5]\nflights:\n  step_m: 0.5\n"] {
+        parse_str(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+    }
+}
+
 #[test]
 fn camera_rules() {
     rejects("camera:\n  resolution_px: [640.5, 480]\n", "camera.resolution_px", 2, "whole numbers");

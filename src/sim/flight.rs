@@ -13,7 +13,8 @@
 //! horizontal move that brings it one cell closer, a vertical move towards the stop
 //! altitude, or a 5° turn towards the stop heading — a random staircase around the
 //! racks. A stop point the start cannot reach is redrawn. A flight ends at its stop
-//! pose (or after `max_steps`).
+//! pose (or after `max_steps`). The lattice is bounded: a hall/step ratio whose
+//! lattice would exceed [`MAX_PLANNER_CELLS`] cells is an error, not an allocation.
 //!
 //! # Dynamics
 //!
@@ -56,6 +57,44 @@ pub fn simulate_flights(world: &Warehouse, cfg: &FlightConfig, seeds: &SeedTree)
     (0..cfg.count).into_par_iter().map(|i| simulate_flight(world, cfg, &mut seeds.stream(&format!("flight/{i}")), i)).collect()
 }
 
+/// Most cells a flight's planner lattice may hold. The planner allocates 5 bytes
+/// per cell (a free flag and a `u32` distance) per flight being planned, and
+/// every stop draw costs a pass over all cells, so time and memory grow with it:
+/// 4,000,000 cells is 2000 × 2000, about a 100 m × 100 m hall at the default 5 cm step (20 MB per
+/// worker thread); the paper's hall has 54,621. The configuration check refuses
+/// experiments above it (`config`), and [`simulate_flight`] returns
+/// [`SimError::PlannerGrid`] rather than allocating.
+pub const MAX_PLANNER_CELLS: u64 = 4_000_000;
+
+/// Cells of the planner lattice along one hall side of `h` metres: the lattice
+/// points at `step` spacing inside `[clearance, h - clearance]`,
+/// `⌊(h - 2·clearance) / step⌋ + 1` (0 if the clearance leaves no room). An
+/// upper bound for every anchor point; a float, so it never overflows.
+pub fn planner_side_cells(h: f64, step: f64, clearance: f64) -> f64 {
+    let free = h - 2.0 * clearance;
+    if free < 0.0 {
+        0.0
+    } else {
+        (free / step).floor() + 1.0
+    }
+}
+
+/// Upper bound on the cells of every flight's planner lattice (see
+/// [`planner_side_cells`]): the number checked against [`MAX_PLANNER_CELLS`].
+pub fn planner_cells(hall_m: [f64; 3], step: f64, clearance: f64) -> f64 {
+    planner_side_cells(hall_m[0], step, clearance) * planner_side_cells(hall_m[1], step, clearance)
+}
+
+/// The planner lattice of `hall_m`, `step` and `clearance`, or the error saying it exceeds the limit.
+fn check_planner_grid(hall_m: [f64; 3], step: f64, clearance: f64) -> Result<(), SimError> {
+    let cells = planner_cells(hall_m, step, clearance);
+    // NaN (a NaN step from a caller that skipped the config check) is refused too.
+    if cells.is_nan() || cells > MAX_PLANNER_CELLS as f64 {
+        return Err(SimError::PlannerGrid { cells, limit: MAX_PLANNER_CELLS });
+    }
+    Ok(())
+}
+
 /// The horizontal lattice of one flight: cells `origin + (i, j) · step`.
 struct Lattice {
     origin: [f64; 2],
@@ -68,29 +107,50 @@ struct Lattice {
     free: Vec<bool>,
 }
 
+/// Largest lattice index magnitude handled (beyond it an `f64` no longer holds
+/// every integer; far beyond any lattice that passes [`MAX_PLANNER_CELLS`]).
+const MAX_INDEX: f64 = (1u64 << 52) as f64;
+
 impl Lattice {
     /// All lattice cells inside the hall (keeping `clearance`), with rack
     /// footprints (grown by `clearance`) blocked when `z` is below their top.
-    fn new(world: &Warehouse, origin: [f64; 2], step: f64, clearance: f64, z: f64) -> Lattice {
+    /// Refuses a lattice of more than [`MAX_PLANNER_CELLS`] cells (plus one row
+    /// and column of rounding slack over the closed-form bound the callers check).
+    fn new(world: &Warehouse, origin: [f64; 2], step: f64, clearance: f64, z: f64) -> Result<Lattice, SimError> {
         let [hx, hy, _] = world.hall_m;
-        let lo = |o: f64| ((clearance - o) / step).ceil() as i64;
-        let hi = |o: f64, h: f64| ((h - clearance - o) / step).floor() as i64;
-        let (ia, ib) = (lo(origin[0]), hi(origin[0], hx));
-        let (ja, jb) = (lo(origin[1]), hi(origin[1], hy));
-        let nx = (ib - ia + 1).max(0) as usize;
-        let ny = (jb - ja + 1).max(0) as usize;
-        let mut lat = Lattice { origin, i0: -ia, j0: -ja, nx, ny, step, free: vec![true; nx * ny] };
+        let too_big = || SimError::PlannerGrid { cells: planner_cells(world.hall_m, step, clearance), limit: MAX_PLANNER_CELLS };
+        // First and last index along one axis, computed in floats and cast only once
+        // known to be small (an `as` cast would saturate, and `ib - ia + 1` overflow).
+        let range = |o: f64, h: f64| {
+            let (a, b) = (((clearance - o) / step).ceil(), ((h - clearance - o) / step).floor());
+            (a.abs() <= MAX_INDEX && b.abs() <= MAX_INDEX).then_some((a as i64, b as i64))
+        };
+        let ((ia, ib), (ja, jb)) = range(origin[0], hx).zip(range(origin[1], hy)).ok_or_else(too_big)?;
+        let len = |a: i64, b: i64| if b >= a { (b - a + 1) as u64 } else { 0 };
+        let (nx, ny) = (len(ia, ib), len(ja, jb));
+        let cells = nx.checked_mul(ny).filter(|&c| c <= MAX_PLANNER_CELLS + nx + ny + 1).ok_or_else(too_big)?;
+        let (nx, ny, cells) = (nx as usize, ny as usize, cells as usize);
+        let mut lat = Lattice { origin, i0: -ia, j0: -ja, nx, ny, step, free: vec![true; cells] };
+        if cells == 0 {
+            return Ok(lat);
+        }
         for v in &world.volumes {
             let grown = v.inflated(clearance);
             if z > grown.center.z + grown.half[2] {
                 continue;
             }
-            // Cells within the grown box's floor-plan bounding square, tested exactly.
+            // Cells within the grown box's floor-plan bounding square (clipped to
+            // the lattice, so the loop never outgrows it), tested exactly.
             let r = grown.half[0].hypot(grown.half[1]);
             let (ci, cj) = ((grown.center.x - origin[0]) / step, (grown.center.y - origin[1]) / step);
-            let span = (r / step).ceil() as i64 + 1;
-            for i in (ci.floor() as i64 - span)..=(ci.ceil() as i64 + span) {
-                for j in (cj.floor() as i64 - span)..=(cj.ceil() as i64 + span) {
+            let span = (r / step).ceil() + 1.0;
+            let (Some((i_lo, i_hi)), Some((j_lo, j_hi))) =
+                (clip(ci.floor() - span, ci.ceil() + span, ia, ib), clip(cj.floor() - span, cj.ceil() + span, ja, jb))
+            else {
+                continue;
+            };
+            for i in i_lo..=i_hi {
+                for j in j_lo..=j_hi {
                     if let Some(k) = lat.index(i, j) {
                         if grown.contains(&lat.point(i, j, grown.center.z)) {
                             lat.free[k] = false;
@@ -99,11 +159,11 @@ impl Lattice {
                 }
             }
         }
-        lat
+        Ok(lat)
     }
 
     fn index(&self, i: i64, j: i64) -> Option<usize> {
-        let (a, b) = (i + self.i0, j + self.j0);
+        let (a, b) = (i.checked_add(self.i0)?, j.checked_add(self.j0)?);
         (a >= 0 && b >= 0 && (a as usize) < self.nx && (b as usize) < self.ny).then(|| a as usize * self.ny + b as usize)
     }
 
@@ -139,6 +199,12 @@ impl Lattice {
         }
         dist
     }
+}
+
+/// The integers of `[lo, hi]` (floats) that lie in `[a, b]`, if any.
+fn clip(lo: f64, hi: f64, a: i64, b: i64) -> Option<(i64, i64)> {
+    let (lo, hi) = (lo.max(a as f64), hi.min(b as f64));
+    (lo <= hi).then_some((lo as i64, hi as i64))
 }
 
 const NEIGHBOURS: [(i64, i64); 4] = [(1, 0), (-1, 0), (0, 1), (0, -1)];
@@ -186,7 +252,10 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
     let cl = cfg.clearance_m;
     let [zlo, zhi] = cfg.altitude_m;
     let step = cfg.step_m;
-    let z_steps = ((zhi - zlo) / step).floor() as i64;
+    check_planner_grid(world.hall_m, step, cl)?;
+    // Clamped before the cast: an inverted band (zhi < zlo) or a huge ratio must
+    // not wrap `z_steps + 1` below; valid settings give a small non-negative count.
+    let z_steps = ((zhi - zlo) / step).floor().clamp(0.0, MAX_INDEX) as i64;
 
     // Start: a free point; its altitude on the lattice zlo + k·step.
     let (start, start_k) = (0..MAX_DRAWS)
@@ -197,21 +266,23 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
         })
         .ok_or(SimError::NoFreeSpace { flight: id, what: "start" })?;
     // Stop: a point reachable from the start at the flight's lowest altitude.
-    let (lat, dist, stop_k) = (0..MAX_DRAWS)
-        .find_map(|_| {
-            let k = rng::below(rng, z_steps as u64 + 1) as i64;
-            let (x, y) = (rng::uniform(rng, cl, hx - cl), rng::uniform(rng, cl, hy - cl));
-            let zmin = zlo + k.min(start_k) as f64 * step;
-            let lat = Lattice::new(world, [start.x, start.y], step, cl, zmin);
-            let goal = lat.cell_of(x, y);
-            if !lat.is_free(goal.0, goal.1) {
-                return None;
-            }
-            let dist = lat.distances(goal);
-            let k0 = lat.index(0, 0)?;
-            (dist[k0] != u32::MAX).then_some((lat, dist, k))
-        })
-        .ok_or(SimError::NoFreeSpace { flight: id, what: "reachable stop" })?;
+    let mut found = None;
+    for _ in 0..MAX_DRAWS {
+        let k = rng::below(rng, z_steps as u64 + 1) as i64;
+        let (x, y) = (rng::uniform(rng, cl, hx - cl), rng::uniform(rng, cl, hy - cl));
+        let zmin = zlo + k.min(start_k) as f64 * step;
+        let lat = Lattice::new(world, [start.x, start.y], step, cl, zmin)?;
+        let goal = lat.cell_of(x, y);
+        if !lat.is_free(goal.0, goal.1) {
+            continue;
+        }
+        let dist = lat.distances(goal);
+        if lat.index(0, 0).is_some_and(|k0| dist[k0] != u32::MAX) {
+            found = Some((lat, dist, k));
+            break;
+        }
+    }
+    let (lat, dist, stop_k) = found.ok_or(SimError::NoFreeSpace { flight: id, what: "reachable stop" })?;
 
     let mut yaw_deg = rng::uniform(rng, 0.0, 360.0);
     let stop_yaw_deg = rng::uniform(rng, 0.0, 360.0);
@@ -246,7 +317,8 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
         // Horizontal moves one cell closer share the weight `here`. Unreachable
         // cells hold the sentinel u32::MAX: `checked_add` keeps them out (a plain
         // `+ 1` overflows in debug builds and wraps to 0 in release).
-        let closer: Vec<(i64, i64)> = NEIGHBOURS.iter().copied().filter(|&(di, dj)| lat.index(ci + di, cj + dj).is_some_and(|n| dist[n].checked_add(1) == Some(here))).collect();
+        let closer: Vec<(i64, i64)> =
+            NEIGHBOURS.iter().copied().filter(|&(di, dj)| lat.index(ci + di, cj + dj).is_some_and(|n| dist[n].checked_add(1) == Some(here))).collect();
         let w_h = if closer.is_empty() { 0 } else { here as usize };
         let total = w_h + need_z + need_yaw;
         let r = rng::below(rng, total as u64) as usize;
@@ -329,6 +401,78 @@ mod tests {
         assert_eq!(a, b);
         let c = simulate_flights(&w, &cfg, &SeedTree::new(4)).unwrap();
         assert_ne!(a, c);
+    }
+
+    /// `flights.step_m: 1e-9` used to overflow `nx * ny` and abort the process
+    /// allocating 6e18 bytes; a 1000 m hall at 5 cm cost 2 GB per thread.
+    #[test]
+    fn a_planner_grid_beyond_the_limit_is_an_error_not_an_allocation() {
+        let w = world();
+        let cfg = FlightConfig { step_m: 1e-9, ..flight_cfg() };
+        let e = simulate_flight(&w, &cfg, &mut SeedTree::new(1).stream("f"), 0).unwrap_err();
+        assert!(matches!(e, SimError::PlannerGrid { limit: MAX_PLANNER_CELLS, .. }), "{e:?}");
+        assert!(e.to_string().contains("flights.step_m"), "{e}");
+        let big = crate::config::WorldConfig { hall_m: [1000.0, 1000.0, 5.0], ..crate::config::fixtures::world() };
+        let w = Warehouse::build(&big, &mut SeedTree::new(1).stream("world")).unwrap();
+        let e = simulate_flight(&w, &flight_cfg(), &mut SeedTree::new(1).stream("f"), 0).unwrap_err();
+        assert!(matches!(e, SimError::PlannerGrid { cells, .. } if cells > 3.9e8), "{e:?}");
+        // The paper's hall is far below the limit; the limit is about 100 m x 100 m at 5 cm.
+        assert_eq!(planner_cells([10.0, 15.0, 5.0], 0.05, 0.3), 189.0 * 289.0);
+        assert!(planner_cells([100.55, 100.55, 5.0], 0.05, 0.3) <= MAX_PLANNER_CELLS as f64);
+        assert!(planner_cells([100.6, 100.6, 5.0], 0.05, 0.3) > MAX_PLANNER_CELLS as f64);
+        assert_eq!(planner_cells([10.0, 15.0, 5.0], 0.05, 5.5), 0.0);
+        assert!(check_planner_grid([10.0, 15.0, 5.0], f64::NAN, 0.3).is_err());
+    }
+
+    /// The closed-form bound the configuration checks is never below a real lattice.
+    #[test]
+    fn the_closed_form_bound_covers_every_lattice() {
+        let w = world();
+        let mut rng = SeedTree::new(2).stream("origins");
+        for &(step, cl) in &[(0.05, 0.3), (0.037, 0.0), (0.1, 1.25), (0.013, 0.45)] {
+            let bound = planner_cells(w.hall_m, step, cl);
+            for _ in 0..200 {
+                let o = [rng::uniform(&mut rng, cl, w.hall_m[0] - cl), rng::uniform(&mut rng, cl, w.hall_m[1] - cl)];
+                let lat = Lattice::new(&w, o, step, cl, 1.0).unwrap();
+                assert!((lat.nx * lat.ny) as f64 <= bound, "step {step} clearance {cl} origin {o:?}: {} x {} > {bound}", lat.nx, lat.ny);
+            }
+        }
+    }
+
+    /// Rack blocking visits only the cells of each rack's bounding square that lie on
+    /// the lattice; the result is the exhaustive test of every cell.
+    #[test]
+    fn rack_blocking_equals_an_exhaustive_test_of_every_cell() {
+        let w = world();
+        let cl = 0.3;
+        for (o, z) in [([0.9, 0.9], 1.0), ([5.03, 7.41], 1.5), ([9.6, 14.2], 1.0), ([4.0, 3.0], 2.6)] {
+            let lat = Lattice::new(&w, o, 0.05, cl, z).unwrap();
+            let mut blocked = 0;
+            for i in -lat.i0..(lat.nx as i64 - lat.i0) {
+                for j in -lat.j0..(lat.ny as i64 - lat.j0) {
+                    let exhaustive = w.volumes.iter().map(|v| v.inflated(cl)).any(|g| z <= g.center.z + g.half[2] && g.contains(&lat.point(i, j, g.center.z)));
+                    assert_eq!(lat.is_free(i, j), !exhaustive, "cell ({i}, {j}) from {o:?} at z {z}");
+                    blocked += exhaustive as usize;
+                }
+            }
+            assert_eq!(blocked > 0, z < 2.3, "racks block at z {z}: {blocked}");
+        }
+    }
+
+    /// A lattice of a few cells with a tiny step (the clearance leaving 0.1 µm of
+    /// room) used to walk each rack's whole bounding square at that step — about
+    /// 10^19 cells, a hang; the walk is now clipped to the lattice.
+    #[test]
+    fn a_tiny_lattice_with_a_tiny_step_does_not_walk_the_racks_bounding_squares() {
+        let mut w = world();
+        w.hall_m = [10.0, 10.0, 5.0];
+        let cl = 5.0 - 5e-8;
+        let step = 1e-9;
+        assert!(planner_cells(w.hall_m, step, cl) <= 101.0 * 101.0);
+        let lat = Lattice::new(&w, [5.0, 5.0], step, cl, 1.0).unwrap();
+        assert!(lat.nx * lat.ny <= 101 * 101 && lat.nx * lat.ny > 0);
+        // Every rack grown by ~5 m covers the hall's centre.
+        assert!(!lat.is_free(0, 0));
     }
 
     #[test]

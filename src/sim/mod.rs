@@ -32,6 +32,10 @@ pub enum SimError {
         "flight {flight}: found no free {what} point in 10000 draws; the altitude band or clearance leaves no room (flights.altitude_m, flights.clearance_m)"
     )]
     NoFreeSpace { flight: usize, what: &'static str },
+    #[error(
+        "the flight planner's grid would hold {cells:.0} cells (flights.step_m spacing over world.hall_m, less flights.clearance_m), more than the limit of {limit}; raise flights.step_m or shrink world.hall_m"
+    )]
+    PlannerGrid { cells: f64, limit: u64 },
     #[error("the {flights} flights saw a marker in only {got} frames, fewer than flights.samples = {wanted}; raise flights.count or flights.max_steps, or lower flights.samples")]
     NotEnoughSamples { flights: usize, got: usize, wanted: usize },
 }
