@@ -13,10 +13,14 @@
 //!
 //! Observation is lazy: each flight's frames are observed in order only as far as
 //! the allocation needs (in parallel up to a little over the fair share, then on
-//! demand). Since a flight only ever contributes a prefix of its marker frames
-//! and its noise stream is drawn frame by frame, the dataset is the same as if
-//! every frame had been observed — at a third of the cost, which matters when
-//! every observation is a rendered image.
+//! demand; a flight whose share would be zero even if every earlier flight met
+//! its share observes nothing up front). Since a flight only ever contributes a
+//! prefix of its marker frames and its noise stream is drawn frame by frame, the
+//! dataset is the same as if every frame had been observed — at a third of the
+//! cost, which matters when every observation is a rendered image. Frames no
+//! longer needed are dropped (and regenerated from the flight's stream if they
+//! are needed after all), so memory follows the samples asked for, not the
+//! flights.
 //!
 //! Seeds: the world from stream `sim/world`, flight `i` from `sim/flight/{i}`,
 //! its observation noise from `sim/observe/{i}`, its compass from `sim/compass/{i}`.
@@ -24,7 +28,7 @@
 
 use rayon::prelude::*;
 
-use crate::config::{FeatureConfig, SimConfig};
+use crate::config::{FeatureConfig, FlightConfig, SimConfig};
 use crate::dataset::Dataset;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
@@ -32,7 +36,7 @@ use crate::observe::{Detection, Observer};
 use crate::rng::{self, SeedTree};
 use crate::sim::flight::simulate_flight;
 use crate::sim::geometry::{wrap_deg_360, Pose};
-use crate::sim::{SimError, Warehouse};
+use crate::sim::{Flight, FlightFrame, SimError, Warehouse};
 
 /// Figures about one simulation, for the run record.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -67,33 +71,84 @@ struct Seen {
     compass_deg: Option<f64>,
 }
 
+/// What observing a flight needs besides the flight.
+struct Ctx<'a> {
+    world: &'a Warehouse,
+    observer: &'a Observer,
+    features: &'a FeatureConfig,
+    flights: &'a FlightConfig,
+    seeds: &'a SeedTree,
+}
+
 /// One flight being observed frame by frame.
+///
+/// Memory stays bounded by what the dataset needs: the frames of a flight are
+/// dropped once it is exhausted, or right after simulation when its first share
+/// is zero (more flights than samples), and regenerated from the flight's seed
+/// stream should it be needed later; its observation streams are opened at its
+/// first observation. Neither changes a number: a flight is a pure function of
+/// its stream, and the streams are only ever read forward.
 struct FlightObs {
-    flight: crate::sim::Flight,
+    id: usize,
+    frames: Option<Vec<FlightFrame>>,
+    n_frames: usize,
+    reached_stop: bool,
     next: usize,
     seen: Vec<Seen>,
-    obs_rng: rng::StreamRng,
-    compass_rng: rng::StreamRng,
+    /// The `sim/observe/{i}` and `sim/compass/{i}` streams, once observing began.
+    rngs: Option<Box<(rng::StreamRng, rng::StreamRng)>>,
 }
 
 impl FlightObs {
+    fn new(id: usize, flight: Flight) -> Self {
+        let (n_frames, reached_stop) = (flight.frames.len(), flight.reached_stop);
+        FlightObs { id, frames: Some(flight.frames), n_frames, reached_stop, next: 0, seen: Vec::new(), rngs: None }
+    }
+
     /// Observe further frames until `want` marker frames are known or the flight ends.
-    fn pull(&mut self, world: &Warehouse, observer: &Observer, features: &FeatureConfig, want: usize) {
-        while self.seen.len() < want && self.next < self.flight.frames.len() {
-            let fr = self.flight.frames[self.next];
+    fn pull(&mut self, ctx: &Ctx, want: usize) -> Result<(), SimError> {
+        while self.seen.len() < want && self.next < self.n_frames {
+            let frames = match &mut self.frames {
+                Some(f) => f,
+                None => {
+                    let again = simulate_flight(ctx.world, ctx.flights, &mut ctx.seeds.stream(&format!("sim/flight/{}", self.id)), self.id)?;
+                    self.frames.insert(again.frames)
+                }
+            };
+            let fr = frames[self.next];
             self.next += 1;
-            let dets = observer.observe(world, &fr.pose, &mut self.obs_rng);
+            let rngs = self.rngs.get_or_insert_with(|| {
+                Box::new((ctx.seeds.stream(&format!("sim/observe/{}", self.id)), ctx.seeds.stream(&format!("sim/compass/{}", self.id))))
+            });
+            let (obs_rng, compass_rng) = &mut **rngs;
+            let dets = ctx.observer.observe(ctx.world, &fr.pose, obs_rng);
             if dets.is_empty() {
                 continue;
             }
-            let compass_deg = features.compass.then(|| wrap_deg_360(fr.pose.yaw_deg() + features.compass_noise_deg * rng::normal(&mut self.compass_rng)));
+            let compass_deg = ctx.features.compass.then(|| wrap_deg_360(fr.pose.yaw_deg() + ctx.features.compass_noise_deg * rng::normal(compass_rng)));
             self.seen.push(Seen { step: fr.step, pose: fr.pose, dets, compass_deg });
         }
+        if self.exhausted() {
+            self.frames = None;
+        }
+        Ok(())
     }
 
     fn exhausted(&self) -> bool {
-        self.next >= self.flight.frames.len()
+        self.next >= self.n_frames
     }
+}
+
+/// The share of each flight if every flight had enough marker frames:
+/// `ceil(remaining / flights left)` in flight order (all zero after the first
+/// `samples` flights when there are more flights than samples).
+fn ideal_shares(samples: usize, count: usize) -> impl Iterator<Item = usize> {
+    let mut remaining = samples;
+    (0..count).map(move |i| {
+        let share = remaining.div_ceil(count - i);
+        remaining -= share;
+        share
+    })
 }
 
 /// Run the whole simulation. `on_flight` is called once per flight whose first
@@ -102,20 +157,21 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
     let world = Warehouse::build(&sim.world, &mut seeds.stream("sim/world")).map_err(SimError::Layout)?;
     let observer = Observer::new(&world, &sim.camera);
     let fc = &sim.flights;
+    let ctx = Ctx { world: &world, observer: &observer, features, flights: fc, seeds };
     // A little over the fair share, observed in parallel; the rest on demand.
-    let first_pull = fc.samples.div_ceil(fc.count) + 8;
+    // Flights whose ideal share is zero observe nothing up front (with 1000
+    // flights for 60 samples, rendering 9 frames each cost 75 times the work
+    // needed); the margin is at most the share itself.
+    let fair = fc.samples.div_ceil(fc.count);
+    let first_pull: Vec<usize> = ideal_shares(fc.samples, fc.count).map(|s| if s == 0 { 0 } else { fair + fair.min(8) }).collect();
     let mut flights: Vec<FlightObs> = (0..fc.count)
         .into_par_iter()
         .map(|i| {
-            let flight = simulate_flight(&world, fc, &mut seeds.stream(&format!("sim/flight/{i}")), i)?;
-            let mut f = FlightObs {
-                flight,
-                next: 0,
-                seen: Vec::new(),
-                obs_rng: seeds.stream(&format!("sim/observe/{i}")),
-                compass_rng: seeds.stream(&format!("sim/compass/{i}")),
-            };
-            f.pull(&world, &observer, features, first_pull);
+            let mut f = FlightObs::new(i, simulate_flight(&world, fc, &mut seeds.stream(&format!("sim/flight/{i}")), i)?);
+            f.pull(&ctx, first_pull[i])?;
+            if first_pull[i] == 0 {
+                f.frames = None;
+            }
             on_flight();
             Ok(f)
         })
@@ -126,7 +182,7 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
     let mut remaining = fc.samples;
     for i in 0..fc.count {
         let share = remaining.div_ceil(fc.count - i);
-        flights[i].pull(&world, &observer, features, share);
+        flights[i].pull(&ctx, share)?;
         taken[i] = share.min(flights[i].seen.len());
         remaining -= taken[i];
     }
@@ -134,19 +190,19 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
         if remaining == 0 {
             break;
         }
-        flights[i].pull(&world, &observer, features, taken[i] + remaining);
+        flights[i].pull(&ctx, taken[i] + remaining)?;
         let extra = (flights[i].seen.len() - taken[i]).min(remaining);
         taken[i] += extra;
         remaining -= extra;
     }
-    let frames_simulated = flights.iter().map(|f| f.flight.frames.len()).sum();
+    let frames_simulated = flights.iter().map(|f| f.n_frames).sum();
     let frames_observed = flights.iter().map(|f| f.next).sum();
     let frames_with_marker: usize = flights.iter().map(|f| f.seen.len()).sum();
     if remaining > 0 {
         debug_assert!(flights.iter().all(FlightObs::exhausted));
         return Err(SimError::NotEnoughSamples { flights: fc.count, got: frames_with_marker, wanted: fc.samples });
     }
-    let flights_reaching_stop = flights.iter().filter(|f| f.flight.reached_stop).count();
+    let flights_reaching_stop = flights.iter().filter(|f| f.reached_stop).count();
 
     let enc = FeatureEncoder::new(features);
     let width = enc.width();
@@ -215,37 +271,78 @@ mod tests {
         assert_eq!(a.dataset.sha256(), c.dataset.sha256());
     }
 
+    /// Observe every frame of every flight, allocate as the module docs say, and
+    /// check that the lazy simulation gave exactly those rows (flight, step and
+    /// features, so the noise streams were consumed identically). Returns the
+    /// marker frames per flight and the lazy run's figures.
+    fn assert_lazy_equals_exhaustive(sim: &SimConfig, seeds: &SeedTree) -> (Vec<usize>, SimStats) {
+        let f = FeatureConfig::default();
+        let lazy = simulate(seeds, sim, &f, &|| {}).unwrap();
+        let world = Warehouse::build(&sim.world, &mut seeds.stream("sim/world")).unwrap();
+        let obs = Observer::new(&world, &sim.camera);
+        let n = sim.flights.count;
+        let mut all: Vec<Vec<(u32, Vec<Detection>)>> = Vec::new();
+        for i in 0..n {
+            let fl = simulate_flight(&world, &sim.flights, &mut seeds.stream(&format!("sim/flight/{i}")), i).unwrap();
+            let mut r = seeds.stream(&format!("sim/observe/{i}"));
+            all.push(fl.frames.iter().map(|fr| (fr.step, obs.observe(&world, &fr.pose, &mut r))).filter(|(_, d)| !d.is_empty()).collect());
+        }
+        let (mut taken, mut remaining) = (vec![0usize; n], sim.flights.samples);
+        for i in 0..n {
+            taken[i] = remaining.div_ceil(n - i).min(all[i].len());
+            remaining -= taken[i];
+        }
+        for i in 0..n {
+            let extra = (all[i].len() - taken[i]).min(remaining);
+            taken[i] += extra;
+            remaining -= extra;
+        }
+        let rows: Vec<(u32, &(u32, Vec<Detection>))> = (0..n).flat_map(|i| all[i][..taken[i]].iter().map(move |r| (i as u32, r))).collect();
+        let expect: Vec<(u32, u32)> = rows.iter().map(|(i, (s, _))| (*i, *s)).collect();
+        let got: Vec<(u32, u32)> = lazy.dataset.flight.iter().copied().zip(lazy.dataset.step.iter().copied()).collect();
+        assert_eq!(got, expect);
+        let enc = FeatureEncoder::new(&f);
+        let mut row = vec![0.0; enc.width()];
+        for (k, (_, (_, dets))) in rows.iter().enumerate() {
+            enc.encode(dets, None, &mut row);
+            assert_eq!(lazy.dataset.x.row(k), &row[..], "row {k}");
+        }
+        (all.iter().map(Vec::len).collect(), lazy.stats)
+    }
+
     /// The lazy, share-bounded observation gives exactly what observing every
     /// frame and then allocating would.
     #[test]
     fn lazy_observation_equals_exhaustive_observation() {
         let mut sim = small_sim(300, 7);
         sim.camera.pixel_noise_px = 0.5; // the noise stream must be consumed identically
-        let f = FeatureConfig::default();
-        let seeds = SeedTree::new(5);
-        let lazy = simulate(&seeds, &sim, &f, &|| {}).unwrap();
-        let world = Warehouse::build(&sim.world, &mut seeds.stream("sim/world")).unwrap();
-        let obs = Observer::new(&world, &sim.camera);
-        let mut all: Vec<Vec<(u32, Vec<Detection>)>> = Vec::new();
-        for i in 0..7 {
-            let fl = simulate_flight(&world, &sim.flights, &mut seeds.stream(&format!("sim/flight/{i}")), i).unwrap();
-            let mut r = seeds.stream(&format!("sim/observe/{i}"));
-            all.push(fl.frames.iter().map(|fr| (fr.step, obs.observe(&world, &fr.pose, &mut r))).filter(|(_, d)| !d.is_empty()).collect());
-        }
-        let (mut taken, mut remaining) = (vec![0usize; 7], 300usize);
-        for i in 0..7 {
-            taken[i] = remaining.div_ceil(7 - i).min(all[i].len());
-            remaining -= taken[i];
-        }
-        for i in 0..7 {
-            let extra = (all[i].len() - taken[i]).min(remaining);
-            taken[i] += extra;
-            remaining -= extra;
-        }
-        let expect: Vec<(u32, u32)> = (0..7).flat_map(|i| all[i][..taken[i]].iter().map(move |(s, _)| (i as u32, *s))).collect();
-        let got: Vec<(u32, u32)> = lazy.dataset.flight.iter().copied().zip(lazy.dataset.step.iter().copied()).collect();
-        assert_eq!(got, expect);
-        assert!(lazy.stats.frames_observed < lazy.stats.frames_simulated);
+        let (_, stats) = assert_lazy_equals_exhaustive(&sim, &SeedTree::new(5));
+        assert!(stats.frames_observed < stats.frames_simulated);
+    }
+
+    /// More flights than samples, and a camera that often sees nothing: flights
+    /// whose first share is zero observe nothing up front and drop their frames;
+    /// the flights that must make up for the blind ones are regenerated from
+    /// their streams, and the dataset is still the exhaustive one.
+    #[test]
+    fn flights_dropped_and_regenerated_give_the_exhaustive_dataset() {
+        let mut sim = small_sim(25, 40);
+        sim.camera.min_side_px = 24.0;
+        let (marker_frames, stats) = assert_lazy_equals_exhaustive(&sim, &SeedTree::new(6));
+        // The test means something only if a blind flight among the first 25
+        // pushed a flight past the first 25 (whose frames had been dropped) into use.
+        assert!(marker_frames[..25].contains(&0), "{marker_frames:?}");
+        assert_eq!(stats.samples, 25);
+    }
+
+    /// With 1000 flights for 60 samples, every flight used to observe (and in
+    /// rendered mode render) up to 9 marker frames up front: 9000 for 60 needed.
+    #[test]
+    fn more_flights_than_samples_observe_about_what_is_needed() {
+        let sim = small_sim(20, 200);
+        let out = simulate(&SeedTree::new(3), &sim, &FeatureConfig::default(), &|| {}).unwrap();
+        assert_eq!(out.dataset.len(), 20);
+        assert!(out.stats.frames_with_marker <= 2 * 20 + 8, "{:?}", out.stats);
     }
 
     #[test]
