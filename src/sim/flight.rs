@@ -307,9 +307,12 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
     let mut reached = false;
     for k in 1..=cfg.max_steps {
         let here = dist[lat.index(ci, cj).expect("the walk stays on free cells")];
-        let need_z = (stop_k - ck).unsigned_abs() as usize;
+        // Step weights in u64: each is below 2^53 (`z_steps` is clamped, and so is
+        // `need_yaw`, which a tiny `yaw_step_deg` such as 1e-20 would otherwise
+        // saturate to usize::MAX and overflow the sum below).
+        let need_z = (stop_k - ck).unsigned_abs();
         let dyaw = wrap_deg_180(stop_yaw_deg - yaw_deg);
-        let need_yaw = (dyaw.abs() / cfg.yaw_step_deg).round() as usize;
+        let need_yaw = (dyaw.abs() / cfg.yaw_step_deg).round().min(MAX_INDEX) as u64;
         if here == 0 && need_z == 0 && need_yaw == 0 {
             reached = true;
             break;
@@ -319,12 +322,12 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
         // `+ 1` overflows in debug builds and wraps to 0 in release).
         let closer: Vec<(i64, i64)> =
             NEIGHBOURS.iter().copied().filter(|&(di, dj)| lat.index(ci + di, cj + dj).is_some_and(|n| dist[n].checked_add(1) == Some(here))).collect();
-        let w_h = if closer.is_empty() { 0 } else { here as usize };
+        let w_h = if closer.is_empty() { 0 } else { u64::from(here) };
         let total = w_h + need_z + need_yaw;
-        let r = rng::below(rng, total as u64) as usize;
+        let r = rng::below(rng, total);
         let mut lean = (0.0, 0.0);
         if r < w_h {
-            let (di, dj) = closer[r * closer.len() / w_h];
+            let (di, dj) = closer[(r * closer.len() as u64 / w_h) as usize];
             ci += di;
             cj += dj;
             let psi = yaw_deg.to_radians();
@@ -422,6 +425,18 @@ mod tests {
         assert!(planner_cells([100.6, 100.6, 5.0], 0.05, 0.3) > MAX_PLANNER_CELLS as f64);
         assert_eq!(planner_cells([10.0, 15.0, 5.0], 0.05, 5.5), 0.0);
         assert!(check_planner_grid([10.0, 15.0, 5.0], f64::NAN, 0.3).is_err());
+    }
+
+    /// `yaw_step_deg: 1e-20` (inside its documented range (0, 90]) made
+    /// `need_yaw` saturate to usize::MAX, and the step weights' sum overflowed
+    /// (a panic with overflow checks on). The turns are now weighted at most 2^52.
+    #[test]
+    fn a_tiny_yaw_step_does_not_overflow_the_step_weights() {
+        let w = world();
+        let cfg = FlightConfig { yaw_step_deg: 1e-20, max_steps: 40, ..flight_cfg() };
+        let f = simulate_flight(&w, &cfg, &mut SeedTree::new(4).stream("f"), 0).unwrap();
+        assert_eq!(f.frames.len(), 41);
+        assert!(!f.reached_stop);
     }
 
     /// The closed-form bound the configuration checks is never below a real lattice.
