@@ -3,6 +3,7 @@
 
 mod cli;
 mod determinism;
+mod hostile;
 mod malformed;
 mod parity;
 mod report;
