@@ -14,7 +14,8 @@ use std::time::{Duration, Instant};
 
 use super::*;
 
-/// Kills spread over a whole run in the scan.
+/// Runs in the scan: killed at moments spread over a whole run, and the last
+/// one left to finish.
 const KILLS: u32 = 24;
 
 /// Interrupted runs: one SIGKILL, one SIGTERM, one SIGINT while fitting, and
@@ -159,10 +160,14 @@ fn a_kill_at_any_moment_leaves_the_old_or_the_new_results_whole() {
             std::fs::write(p, bytes).unwrap();
         }
         // Denser early on, where the fitting ends and the results are written.
-        let at = full.mul_f64((f64::from(k) / f64::from(KILLS - 2)).powf(1.5));
+        let at = full.mul_f64((f64::from(k) / f64::from(KILLS - 1)).powf(1.5));
         let mut child = vfmbench_command(tmp.path(), &["experiment", "quick.yaml"]).spawn().unwrap();
-        std::thread::sleep(at);
-        let _ = child.kill();
+        // The first kill comes at once, the last never (that run completes), so
+        // both outcomes occur whatever the machine's speed.
+        if k + 1 < KILLS {
+            std::thread::sleep(at);
+            let _ = child.kill();
+        }
         let status = child.wait().unwrap();
         if status.code() == Some(0) {
             finished += 1;
@@ -192,15 +197,24 @@ fn a_kill_at_any_moment_leaves_the_old_or_the_new_results_whole() {
         }
     }
     eprintln!(
-        "interrupt scan: {KILLS} kills over a {full:?} run: {old_kept} left the old results, {new_whole} a complete new run ({finished} had finished, {no_report} without report.md); stale temporary entries after {} kills{}",
+        "interrupt scan: {KILLS} runs, all but the last killed, at moments over a {full:?} run: {old_kept} left the old results, {new_whole} a complete new run ({finished} had finished, {no_report} without report.md); stale temporary entries after {} kills{}",
         stale.len(),
         if stale.is_empty() { String::new() } else { format!(":\n  {}", stale.join("\n  ")) }
     );
-    assert!(old_kept > 0 && new_whole > 0, "the kills span the run: {old_kept} old, {new_whole} new");
-    // A stale temporary folder (hidden, `.victim.tmp-…`) is never taken for
-    // results and does not stop a later run.
+    assert!(old_kept > 0 && new_whole > 0 && finished > 0, "the kills span the run: {old_kept} old, {new_whole} new, {finished} finished");
+    // What a kill inside the folder swap would leave — the hidden temporary
+    // folders `.victim.tmp-…` (the new run, half written) and `.victim.old-…`
+    // (the previous one) — is never taken for results and does not stop a
+    // later run.
+    for stale in [".victim.tmp-1-1", ".victim.old-1-1"] {
+        std::fs::create_dir_all(results.join(stale)).unwrap();
+        std::fs::write(results.join(stale).join("run.json"), "{").unwrap();
+    }
     let run = vfmbench(tmp.path(), &["experiment", "quick.yaml", "--no-report"]);
     check_no_crash(&run).unwrap();
     assert_eq!(run.code(), Some(0), "a later run works: {}", run.stderr);
-    vfmbench::report::read_record(&results.join("victim")).unwrap();
+    let rec = vfmbench::report::read_record(&results.join("victim")).unwrap();
+    assert_eq!(rec.seed, 2, "results/victim is the later run");
+    let report = vfmbench(tmp.path(), &["report", "results/victim"]);
+    assert_eq!(report.code(), Some(0), "the report reads results/victim: {}", report.stderr);
 }
