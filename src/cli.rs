@@ -1,7 +1,14 @@
 //! Command-line interface: subcommands, experiment-file lookup, progress bars and
 //! the console summary. The only place that decides what goes to stdout/stderr.
+//!
+//! Console output never decides what is written to disk: each command writes its
+//! files first and prints afterwards. A reader that closes stdout early
+//! (`| head -1`) ends the command quietly with exit 0, as ripgrep does — except
+//! `verify`, whose exit code is its verdict and is kept. Nothing panics on a
+//! closed stdout or stderr.
 
 use std::ffi::OsString;
+use std::io::{self, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -17,6 +24,41 @@ use crate::features::FeatureEncoder;
 use crate::generate::{self, SimOutput};
 use crate::report;
 use crate::rng::SeedTree;
+
+/// The reader of stdout went away (EPIPE): not a failure; the command stops printing.
+#[derive(Debug, thiserror::Error)]
+#[error("stdout was closed by its reader")]
+pub struct StdoutClosed;
+
+/// Write one line to stdout; a closed pipe becomes [`StdoutClosed`], any other
+/// failure (a full disk behind `>`) an error that says it was stdout.
+fn say_line(args: std::fmt::Arguments) -> Result<()> {
+    let mut out = io::stdout().lock();
+    match writeln!(out, "{args}") {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Err(StdoutClosed.into()),
+        Err(e) => Err(anyhow::Error::new(e).context("writing to stdout")),
+    }
+}
+
+/// `println!` that returns `Err(StdoutClosed)` instead of panicking on a closed pipe.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        say_line(format_args!($($arg)*))?
+    };
+}
+
+/// `eprintln!` that ignores a closed stderr (there is nowhere left to say it).
+macro_rules! warn {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(io::stderr().lock(), $($arg)*);
+    }};
+}
+
+/// Whether `e` (or anything in its chain) is a closed stdout.
+pub fn is_stdout_closed(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.is::<StdoutClosed>())
+}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -134,7 +176,7 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         }
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting up the thread pool")?;
     }
-    match cli.cmd {
+    let res = match cli.cmd {
         Cmd::Experiment { file, results, no_report } => cmd_experiment(&file, results, !no_report, cli.quiet),
         Cmd::Simulate { file, out } => cmd_simulate(&file, out, cli.quiet),
         Cmd::Report { dir, tolerances, baseline } => cmd_report(&dir, tolerances.as_deref(), baseline.as_deref()),
@@ -142,6 +184,10 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Render { file, frames, every, out } => cmd_render(&file, frames, every, &out, cli.quiet),
         Cmd::Detect { images, json, refine } => cmd_detect(&images, json, refine),
         Cmd::Verify { dir, tolerances } => cmd_verify(&dir, tolerances.as_deref()),
+    };
+    match res {
+        Err(e) if is_stdout_closed(&e) => Ok(ExitCode::SUCCESS),
+        other => other,
     }
 }
 
@@ -218,7 +264,7 @@ fn cmd_simulate(file: &str, out: Option<PathBuf>, quiet: bool) -> Result<ExitCod
     let out = out.unwrap_or_else(|| PathBuf::from("data").join(format!("{}.csv", exp.name)));
     sim.dataset.write_csv(&out).with_context(|| format!("writing {}", out.display()))?;
     let s = &sim.stats;
-    println!(
+    say!(
         "{}: {} frames with a marker ({} simulated in {} flights, {} observed, {} contributing; {:.2} markers per row) in {:.2} s",
         out.display(),
         s.samples,
@@ -229,7 +275,7 @@ fn cmd_simulate(file: &str, out: Option<PathBuf>, quiet: bool) -> Result<ExitCod
         s.markers_per_row,
         secs
     );
-    println!("sha256 {}", sim.dataset.sha256());
+    say!("sha256 {}", sim.dataset.sha256());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -249,23 +295,23 @@ fn cmd_experiment(file: &str, results: Option<PathBuf>, with_report: bool, quiet
     let dir = exp.results_dir();
     let preds = exp.outputs.predictions.then_some((&out.predictions, &data));
     crate::report::write_run(&dir, &out.record, preds).with_context(|| format!("writing results to {}", dir.display()))?;
-    print_summary(&out.record);
-    println!("results: {}", dir.display());
-    if with_report {
-        // The run itself is complete and on disk; a report that cannot be written
-        // is said, and `vfmbench report` can retry it.
-        let tol = report::build::load_tolerances(None).map_err(anyhow::Error::msg)?;
-        match report::build::write_report(&dir, &tol, None) {
-            Ok(w) if w.failures.is_empty() => println!("report: {} — every compared R² is within tolerance", dir.join("report.md").display()),
-            Ok(w) => println!("report: {} — {} cell(s) outside tolerance or missing", dir.join("report.md").display(), w.failures.len()),
-            Err(e) => eprintln!("warning: report not written: {e}"),
-        }
+    // The run itself is complete and on disk; the report is written next, before
+    // anything is printed, so a closed stdout cannot cost it. A report that cannot
+    // be written is said, and `vfmbench report` can retry it.
+    let report = with_report.then(|| report::build::load_tolerances(None).and_then(|tol| report::build::write_report(&dir, &tol, None)));
+    print_summary(&out.record)?;
+    say!("results: {}", dir.display());
+    match report {
+        None => {}
+        Some(Ok(w)) if w.failures.is_empty() => say!("report: {} — every compared R² is within tolerance", dir.join("report.md").display()),
+        Some(Ok(w)) => say!("report: {} — {} cell(s) outside tolerance or missing", dir.join("report.md").display(), w.failures.len()),
+        Some(Err(e)) => warn!("warning: report not written: {e}"),
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_summary(rec: &eval::RunRecord) {
-    println!(
+fn print_summary(rec: &eval::RunRecord) -> Result<()> {
+    say!(
         "{} — {} rows ({} train / {} test), {} features, dataset sha256 {}",
         rec.name,
         rec.dataset.rows,
@@ -274,27 +320,35 @@ fn print_summary(rec: &eval::RunRecord) {
         rec.dataset.features,
         &rec.dataset.sha256[..12]
     );
-    println!("{:<6} {:<22} {:>8} {:>10} {:>10} {:>9} {:>10} {:>18}", "target", "model", "R²", "MAE", "RMSE", "fit s", "predict s", "CV R² (mean±std)");
+    say!("{:<6} {:<22} {:>8} {:>10} {:>10} {:>9} {:>10} {:>18}", "target", "model", "R²", "MAE", "RMSE", "fit s", "predict s", "CV R² (mean±std)");
     for r in &rec.results {
         let cv = match (r.cv_r2_mean, r.cv_r2_std) {
             (Some(m), Some(s)) => format!("{m:.4} ± {s:.4}"),
             _ => "-".to_string(),
         };
-        println!(
+        say!(
             "{:<6} {:<22} {:>8.4} {:>10.4} {:>10.4} {:>9.3} {:>10.4} {:>18}",
-            r.target, r.model, r.holdout.r2, r.holdout.mae, r.holdout.rmse, r.fit_s, r.predict_s, cv
+            r.target,
+            r.model,
+            r.holdout.r2,
+            r.holdout.mae,
+            r.holdout.rmse,
+            r.fit_s,
+            r.predict_s,
+            cv
         );
     }
+    Ok(())
 }
 
 fn cmd_report(dir: &Path, tolerances: Option<&Path>, baseline: Option<&Path>) -> Result<ExitCode> {
     let tol = report::build::load_tolerances(tolerances).map_err(anyhow::Error::msg)?;
     let w = report::build::write_report(dir, &tol, baseline).map_err(anyhow::Error::msg)?;
-    println!("{}: wrote {}", dir.display(), w.files.join(", "));
+    say!("{}: wrote {}", dir.display(), w.files.join(", "));
     if w.failures.is_empty() {
-        println!("every compared R² is within tolerance");
+        say!("every compared R² is within tolerance");
     } else {
-        println!("{} cell(s) outside tolerance or missing (see report.md; `vfmbench verify` exits 1)", w.failures.len());
+        say!("{} cell(s) outside tolerance or missing (see report.md; `vfmbench verify` exits 1)", w.failures.len());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -306,6 +360,16 @@ fn cmd_verify(dir: &Path, tolerances: Option<&Path>) -> Result<ExitCode> {
         bail!("{}: the run has no target that the paper's Tables 2-5 report", dir.display());
     }
     let failures = cmp.failures();
+    let code = if failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) };
+    // The exit code is the verdict: a reader closing stdout early does not change it.
+    match print_verdict(&cmp, &failures) {
+        Err(e) if is_stdout_closed(&e) => Ok(code),
+        Err(e) => Err(e),
+        Ok(()) => Ok(code),
+    }
+}
+
+fn print_verdict(cmp: &report::compare::Comparison, failures: &[String]) -> Result<()> {
     for c in &cmp.cells {
         let status = match c.within() {
             Some(true) => "ok  ",
@@ -313,18 +377,17 @@ fn cmd_verify(dir: &Path, tolerances: Option<&Path>) -> Result<ExitCode> {
             None => "MISS",
         };
         let ours = c.ours.as_ref().map_or("   -  ".to_string(), |o| format!("{:.4}", o.holdout.r2));
-        println!("{status} table {} {:<4} {:<9} R² {ours} vs {:.3} (±{})", c.table, c.target.name(), c.paper.model, c.paper.r2, c.tolerance);
+        say!("{status} table {} {:<4} {:<9} R² {ours} vs {:.3} (±{})", c.table, c.target.name(), c.paper.model, c.paper.r2, c.tolerance);
     }
     if failures.is_empty() {
-        println!("verify: {} cells within tolerance", cmp.cells.len());
-        Ok(ExitCode::SUCCESS)
+        say!("verify: {} cells within tolerance", cmp.cells.len());
     } else {
-        for f in &failures {
-            eprintln!("verify: {f}");
+        for f in failures {
+            warn!("verify: {f}");
         }
-        eprintln!("verify: {} of {} checks failed", failures.len(), cmp.cells.len());
-        Ok(ExitCode::from(1))
+        warn!("verify: {} of {} checks failed", failures.len(), cmp.cells.len());
     }
+    Ok(())
 }
 
 fn cmd_sweep(file: &Path, results: &Path, quiet: bool) -> Result<ExitCode> {
@@ -421,12 +484,12 @@ fn cmd_sweep(file: &Path, results: &Path, quiet: bool) -> Result<ExitCode> {
     report::write_dir_atomic(&dir, &[("sweep.csv".into(), csv.into_bytes()), ("sweep.md".into(), md.into_bytes())])
         .with_context(|| format!("writing {}", dir.display()))?;
     for (i, vals, worst, rms, n) in ranked.iter().take(5) {
-        println!("setting {i:>3}: RMS ΔR² {rms:.4}, max {worst:.4} over {n} cells — {vals}");
+        say!("setting {i:>3}: RMS ΔR² {rms:.4}, max {worst:.4} over {n} cells — {vals}");
     }
     for (i, vals, e) in &failed {
-        eprintln!("setting {i} ({vals}) could not run: {e}");
+        warn!("setting {i} ({vals}) could not run: {e}");
     }
-    println!("results: {}", dir.display());
+    say!("results: {}", dir.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -496,7 +559,7 @@ fn cmd_render(file: &str, frames: usize, every: usize, out: &Path, quiet: bool) 
     let truth = serde_json::json!({"experiment": exp.name, "seed": exp.seed, "resolution_px": sim.camera.resolution_px, "corner_order": "clockwise from the marker's top-left, pixels (OpenCV convention: pixel centres at integers)", "frames": metas});
     files.push(("truth.json".into(), (serde_json::to_string_pretty(&truth)? + "\n").into_bytes()));
     report::write_dir_atomic(out, &files).with_context(|| format!("writing {}", out.display()))?;
-    println!("{}: {} frames + truth.json", out.display(), files.len() - 1);
+    say!("{}: {} frames + truth.json", out.display(), files.len() - 1);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -508,7 +571,7 @@ fn cmd_detect(images: &[PathBuf], json: bool, refine: bool) -> Result<ExitCode> 
         let img = match image::open(path) {
             Ok(i) => i,
             Err(e) => {
-                eprintln!("error: {}: cannot read the image: {e}", path.display());
+                warn!("error: {}: cannot read the image: {e}", path.display());
                 failed += 1;
                 continue;
             }
@@ -520,12 +583,12 @@ fn cmd_detect(images: &[PathBuf], json: bool, refine: bool) -> Result<ExitCode> 
         let dets = detector.detect(&gray);
         if json {
             let markers: Vec<serde_json::Value> = dets.iter().map(|d| serde_json::json!({"id": d.id, "corners": d.corners})).collect();
-            println!("{}", serde_json::json!({"image": path.display().to_string(), "markers": markers}));
+            say!("{}", serde_json::json!({"image": path.display().to_string(), "markers": markers}));
         } else {
-            println!("{}: {} marker(s)", path.display(), dets.len());
+            say!("{}: {} marker(s)", path.display(), dets.len());
             for d in &dets {
                 let c: Vec<String> = d.corners.iter().map(|p| format!("({:.2}, {:.2})", p[0], p[1])).collect();
-                println!("  id {:>3}  corners {}", d.id, c.join(" "));
+                say!("  id {:>3}  corners {}", d.id, c.join(" "));
             }
         }
     }

@@ -179,3 +179,74 @@ fn experiment_no_report_writes_the_run_only() {
     assert!(dir.join("metrics.csv").exists() && dir.join("run.json").exists());
     assert!(!dir.join("report.md").exists() && !dir.join("plots").exists());
 }
+
+/// Run the binary in `cwd`; kill it and fail if it is still running after `secs` seconds.
+pub fn run_within(cwd: &std::path::Path, args: &[&str], secs: u64) -> std::process::Output {
+    use std::process::Stdio;
+    let logs = tempfile::tempdir().unwrap();
+    let (o, e) = (logs.path().join("out"), logs.path().join("err"));
+    let mut child = bin()
+        .current_dir(cwd)
+        .args(args)
+        .stdout(Stdio::from(std::fs::File::create(&o).unwrap()))
+        .stderr(Stdio::from(std::fs::File::create(&e).unwrap()))
+        .spawn()
+        .expect("the vfmbench binary runs");
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed().as_secs() >= secs {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("`vfmbench {}` did not finish within {secs} s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    std::process::Output { status, stdout: std::fs::read(&o).unwrap(), stderr: std::fs::read(&e).unwrap() }
+}
+
+/// Run the binary with a stdout pipe whose reading end is closed at once (as
+/// `| head -c0` would), so every write to stdout meets EPIPE.
+fn run_with_closed_stdout(cwd: &std::path::Path, args: &[&str]) -> std::process::Output {
+    use std::process::Stdio;
+    let mut child = bin().current_dir(cwd).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("the vfmbench binary runs");
+    drop(child.stdout.take());
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly_and_the_results_are_still_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke = fixture("smoke.yaml");
+    // `experiment`: nothing reaches stdout, yet the run and its report are complete.
+    let out = run_with_closed_stdout(tmp.path(), &["-q", "experiment", smoke.to_str().unwrap()]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    let dir = tmp.path().join("results/smoke");
+    for f in ["run.json", "metrics.csv", "predictions.csv", "report.md", "report.csv", "plots/r2_vs_paper.png"] {
+        assert!(dir.join(f).exists(), "{f} written despite the closed stdout");
+    }
+    // `detect --json`, many lines: stops at the first failed write, exit 0, no panic.
+    let out = run_in(tmp.path(), &["-q", "render", smoke.to_str().unwrap(), "--frames", "1", "--out", "r"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut args = vec!["detect", "--json"];
+    args.extend(std::iter::repeat_n("r/frame_00000.png", 20));
+    let out = run_with_closed_stdout(tmp.path(), &args);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.is_empty(), "quiet: {err}");
+    // `verify` keeps its verdict (exit 1 here: only k-NN against five families).
+    let out = run_with_closed_stdout(tmp.path(), &["verify", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(!text(&out.stderr).contains("panicked"));
+    // Other commands that print after writing: report, simulate.
+    for args in [vec!["report", dir.to_str().unwrap()], vec!["-q", "simulate", smoke.to_str().unwrap(), "--out", "s.csv"]] {
+        let out = run_with_closed_stdout(tmp.path(), &args);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {}", text(&out.stderr));
+        assert!(out.stderr.is_empty(), "{args:?}: {}", text(&out.stderr));
+    }
+    assert!(tmp.path().join("s.csv").exists());
+}
