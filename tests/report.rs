@@ -93,3 +93,35 @@ fn report_and_verify_refuse_a_folder_without_results() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("not a vfmbench run record"));
 }
+
+#[test]
+fn report_finishes_on_empty_and_huge_predictions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = smoke_run(tmp.path());
+    let preds = std::fs::read_to_string(run.join("predictions.csv")).unwrap();
+    let header = preds.lines().next().unwrap().to_string();
+    // Rows 1 and 2 of the x column's first model become ±1e308 (their sum overflows to inf).
+    let huge: String = preds
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            match i {
+                1 => f[4] = "1e308".into(),
+                2 => f[4] = "-1e308".into(),
+                3 => f[3] = "inf".into(),
+                _ => {}
+            }
+            f.join(",") + "\n"
+        })
+        .collect();
+    for (case, body, note) in [("header only", header + "\n", "test rows (n = 0)"), ("±1e308", huge, "not drawn: not finite or beyond ±1e15")] {
+        std::fs::write(run.join("predictions.csv"), body).unwrap();
+        let _ = std::fs::remove_dir_all(run.join("plots"));
+        let out = crate::cli::run_within(tmp.path(), &["report", run.to_str().unwrap()], 120);
+        assert_eq!(out.status.code(), Some(0), "{case}: {}", text(&out.stderr));
+        let svg = std::fs::read_to_string(run.join("plots/x_all_models.svg")).unwrap();
+        assert!(svg.contains(note), "{case}: the panel says what it left out");
+        assert!(run.join("report.md").exists() && run.join("plots/fig7_x_best.png").exists(), "{case}");
+    }
+}
