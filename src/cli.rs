@@ -114,7 +114,8 @@ enum Cmd {
         tolerances: Option<PathBuf>,
     },
     /// Run every setting of a parameter sweep and record R² per setting
-    /// (results/<name>/sweep.csv and sweep.md).
+    /// (results/<name>/sweep.csv and sweep.md). At most 10,000 settings (grid
+    /// combinations × seeds); every one is checked before the first runs.
     Sweep {
         /// Sweep YAML (see src/sweep.rs; e.g. experiments/sweeps/calibration_2.yaml).
         file: PathBuf,
@@ -413,7 +414,9 @@ fn cmd_sweep(file: &Path, results: &Path, quiet: bool) -> Result<ExitCode> {
     let mut summary: Vec<(usize, String, f64, f64, usize)> = Vec::new();
     let mut cache: Option<(String, Dataset, DatasetInfo)> = None;
     let mut failed: Vec<(usize, String, String)> = Vec::new();
-    for st in &sweep.settings {
+    // One setting at a time: each is rebuilt from its index (load checked them all).
+    for st in sweep.settings.iter() {
+        let st = st.map_err(anyhow::Error::msg)?;
         let exp = &st.experiment;
         pb.set_message(format!("setting {}", st.index));
         let key = serde_json::to_string(&(exp.seed, &exp.source, &exp.features))?;

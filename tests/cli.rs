@@ -250,3 +250,29 @@ fn a_closed_stdout_ends_quietly_and_the_results_are_still_written() {
     }
     assert!(tmp.path().join("s.csv").exists());
 }
+
+#[test]
+fn sweep_refuses_a_grid_above_the_limit_and_an_empty_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("base.yaml"), "name: base\nflights: {count: 5, samples: 50}\nmodels:\n  - model: knn\n").unwrap();
+    // 6 keys × 10 values = 10⁶ settings: refused from the count, at once.
+    let ten = "[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]";
+    let keys = ["models.0.n_neighbors", "camera.hfov_deg", "camera.min_side_px", "camera.border_px", "flights.count", "world.boxes"];
+    let grid: String = keys.iter().map(|k| format!("  {k}: {ten}\n")).collect();
+    std::fs::write(tmp.path().join("big.yaml"), format!("name: big\nbase: base.yaml\ngrid:\n{grid}")).unwrap();
+    let out = run_within(tmp.path(), &["-q", "sweep", "big.yaml"], 60);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("big.yaml: the sweep has 1000000 settings") && err.contains("at most 10000 are allowed"), "{err}");
+    assert!(!tmp.path().join("results").exists());
+    // `name: ""` would have replaced the results root itself with the sweep's files.
+    std::fs::create_dir(tmp.path().join("results")).unwrap();
+    std::fs::write(tmp.path().join("results/keep.txt"), "an earlier run").unwrap();
+    std::fs::write(tmp.path().join("e.yaml"), "name: \"\"\nbase: base.yaml\nset: {protocol.cv_folds: 0}\ngrid:\n  models.0.n_neighbors: [3]\n").unwrap();
+    let out = run_within(tmp.path(), &["-q", "sweep", "e.yaml"], 120);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("e.yaml: `name` = \"\": must be 1-64 characters"), "{err}");
+    assert_eq!(std::fs::read_to_string(tmp.path().join("results/keep.txt")).unwrap(), "an earlier run");
+    assert_eq!(std::fs::read_dir(tmp.path().join("results")).unwrap().count(), 1);
+}
