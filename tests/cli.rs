@@ -276,3 +276,21 @@ fn sweep_refuses_a_grid_above_the_limit_and_an_empty_name() {
     assert_eq!(std::fs::read_to_string(tmp.path().join("results/keep.txt")).unwrap(), "an earlier run");
     assert_eq!(std::fs::read_dir(tmp.path().join("results")).unwrap().count(), 1);
 }
+
+#[test]
+fn every_u64_is_a_seed() {
+    // The seed tree's root is a u64: seeds in [2^63, 2^64) were refused as "must be an integer".
+    let tmp = tempfile::tempdir().unwrap();
+    for seed in ["9223372036854775808", "18446744073709551615"] {
+        std::fs::write(tmp.path().join("s.yaml"), format!("name: s\nseed: {seed}\nflights: {{count: 5, samples: 50}}\nmodels:\n  - model: knn\n")).unwrap();
+        let out = run_in(tmp.path(), &["-q", "simulate", "s.yaml", "--out", "s.csv"]);
+        assert!(out.status.success(), "{seed}: {}", text(&out.stderr));
+        let e = vfmbench::config::load(&tmp.path().join("s.yaml")).unwrap();
+        assert_eq!(e.seed.to_string(), seed);
+    }
+    // A seed below 2^63 means what it meant: the same u64 root as before.
+    let e = vfmbench::config::parse("name: s\nseed: 9223372036854775807\n", std::path::Path::new("s.yaml")).unwrap();
+    assert_eq!(e.seed, i64::MAX as u64);
+    let e = vfmbench::config::parse("name: s\nseed: -1\n", std::path::Path::new("s.yaml")).unwrap_err();
+    assert!(e.to_string().contains("`seed` = -1: must be an integer >= 0 and <= 18446744073709551615"), "{e}");
+}

@@ -498,6 +498,9 @@ fn syntax_error(file: &Path, src: &str, e: &serde_saphyr::Error, path: &str) -> 
     let snippet = error::render_snippet(src, pos);
     let value = scalar_at(src, pos);
     let rewrite = |m: &str| -> Option<String> {
+        if key == "seed" && (m.starts_with("invalid i128") || m.starts_with("invalid floating point")) {
+            return Some(SEED_RULE.into());
+        }
         if m.starts_with("invalid i64") || m.starts_with("invalid u64") || m.starts_with("invalid integer") {
             return Some("must be an integer".into());
         }
@@ -572,6 +575,9 @@ fn top_key_pos(src: &str, key: &str) -> Pos {
         .map_or(Pos::UNKNOWN, |i| Pos { line: i as u64 + 1, col: 1 })
 }
 
+/// Every `u64` is a seed (the seed tree's root is a `u64`).
+const SEED_RULE: &str = "must be an integer >= 0 and <= 18446744073709551615 (2^64 - 1)";
+
 const NAME_RULE: &str = "must be 1-64 characters of A-Z a-z 0-9 _ - . (not starting with '.'); it names the results folder";
 
 fn valid_name(s: &str) -> bool {
@@ -599,7 +605,10 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
             stem.to_string()
         }
     };
-    let seed = ck.int_in("seed", &raw.seed, defaults::SEED as i64, 0, i64::MAX)? as u64;
+    let seed = match &raw.seed {
+        None => defaults::SEED,
+        Some(s) => u64::try_from(s.value).map_err(|_| ck.invalid("seed", pos_of(s), s.value, SEED_RULE))?,
+    };
     let description = raw.description.as_ref().map(|d| d.value.clone()).unwrap_or_default();
 
     let source = match &raw.dataset {

@@ -14,7 +14,8 @@ use crate::models::registry::RawModelEntry;
 #[serde(deny_unknown_fields)]
 pub struct RawExperiment {
     pub name: Option<Sp<String>>,
-    pub seed: Option<Sp<i64>>,
+    /// Wider than the `u64` it becomes, so that -1 and 2^64 get the range as their error.
+    pub seed: Option<Sp<i128>>,
     pub description: Option<Sp<String>>,
     pub dataset: Option<Sp<String>>,
     pub world: Option<Sp<RawWorld>>,
