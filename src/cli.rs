@@ -150,6 +150,11 @@ enum Cmd {
         /// Sub-pixel corner refinement (edge lines); OpenCV's default is off.
         #[arg(long)]
         refine: bool,
+        /// Refuse images with more pixels than this (width × height, read from the
+        /// file's header before decoding). The default, 64 million, is four times a
+        /// 16 MP photo; detection costs about 8 bytes per pixel.
+        #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_PIXELS)]
+        max_pixels: u64,
     },
     /// Simulate an experiment's dataset and write it as CSV.
     Simulate {
@@ -183,7 +188,7 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Report { dir, tolerances, baseline } => cmd_report(&dir, tolerances.as_deref(), baseline.as_deref()),
         Cmd::Sweep { file, results } => cmd_sweep(&file, &results, cli.quiet),
         Cmd::Render { file, frames, every, out } => cmd_render(&file, frames, every, &out, cli.quiet),
-        Cmd::Detect { images, json, refine } => cmd_detect(&images, json, refine),
+        Cmd::Detect { images, json, refine, max_pixels } => cmd_detect(&images, json, refine, max_pixels),
         Cmd::Verify { dir, tolerances } => cmd_verify(&dir, tolerances.as_deref()),
     };
     match res {
@@ -566,15 +571,48 @@ fn cmd_render(file: &str, frames: usize, every: usize, out: &Path, quiet: bool) 
     Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_detect(images: &[PathBuf], json: bool, refine: bool) -> Result<ExitCode> {
+/// `detect --max-pixels` default: 64 MP, four times a 16 MP photo.
+pub const DEFAULT_MAX_PIXELS: u64 = 64_000_000;
+
+/// Decode `path` for `detect`: its dimensions are read from the header first and
+/// an image over `max_pixels` is refused before any pixel buffer is allocated
+/// (a small PNG can claim 100,000 × 100,000 px).
+fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicImage, String> {
+    use image::ImageDecoder as _;
+    let unreadable = |e: &dyn std::fmt::Display| format!("{}: cannot read the image: {e}", path.display());
+    let mut reader = image::ImageReader::open(path).and_then(|r| r.with_guessed_format()).map_err(|e| unreadable(&e))?;
+    // The decoder's own allocation cap (512 MiB by default) follows the pixel
+    // limit: 8 bytes per pixel holds the widest format (16-bit RGBA).
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(limits.max_alloc.unwrap_or(0).max(max_pixels.saturating_mul(8)));
+    reader.limits(limits);
+    // Reads the header only.
+    let decoder = reader.into_decoder().map_err(|e| unreadable(&e))?;
+    let (w, h) = decoder.dimensions();
+    let pixels = u64::from(w) * u64::from(h);
+    if pixels > max_pixels {
+        return Err(format!(
+            "{}: the image is {w} × {h} px ({:.1} megapixels), over the limit of {:.1} megapixels; pass --max-pixels {pixels} (or more) to detect it",
+            path.display(),
+            pixels as f64 / 1e6,
+            max_pixels as f64 / 1e6
+        ));
+    }
+    image::DynamicImage::from_decoder(decoder).map_err(|e| unreadable(&e))
+}
+
+fn cmd_detect(images: &[PathBuf], json: bool, refine: bool, max_pixels: u64) -> Result<ExitCode> {
     use crate::observe::aruco::{to_gray, Detector, DetectorParams};
+    if max_pixels == 0 {
+        bail!("--max-pixels must be at least 1");
+    }
     let detector = Detector::new(if refine { DetectorParams::refined() } else { DetectorParams::default() });
     let mut failed = 0usize;
     for path in images {
-        let img = match image::open(path) {
+        let img = match open_image(path, max_pixels) {
             Ok(i) => i,
             Err(e) => {
-                warn!("error: {}: cannot read the image: {e}", path.display());
+                warn!("error: {e}");
                 failed += 1;
                 continue;
             }
@@ -596,7 +634,7 @@ fn cmd_detect(images: &[PathBuf], json: bool, refine: bool) -> Result<ExitCode> 
         }
     }
     if failed > 0 {
-        bail!("{failed} of {} image(s) could not be read", images.len());
+        bail!("{failed} of {} image(s) could not be read or were refused", images.len());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -77,3 +77,17 @@ fn a_sweep_at_the_limit_is_checked_one_setting_at_a_time() {
     assert!(peak < 1 << 20, "peak {peak} bytes while checking {MAX_SETTINGS} settings (one setting peaks at {one_peak})");
     assert!(peak < 50 * one_peak.max(1), "checking them all costs about as much as building one: {peak} vs {one_peak}");
 }
+
+#[test]
+fn a_decompression_bomb_is_refused_without_allocating_its_pixels() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bomb = tmp.path().join("bomb.png");
+    std::fs::write(&bomb, crate::cli::claimed_png(100_000, 100_000)).unwrap();
+    // Refused from its header by the default --max-pixels: nothing near the
+    // 10 GB its pixels would take is allocated.
+    let args = ["vfmbench", "detect", bomb.to_str().unwrap()].map(std::ffi::OsString::from);
+    let (res, peak) = peak_bytes(|| vfmbench::cli::main(args));
+    let e = res.unwrap_err().to_string();
+    assert!(e.contains("1 of 1 image(s) could not be read or were refused"), "{e}");
+    assert!(peak < 1 << 20, "peak {peak} bytes for a 10-gigapixel header");
+}

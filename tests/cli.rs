@@ -294,3 +294,70 @@ fn every_u64_is_a_seed() {
     let e = vfmbench::config::parse("name: s\nseed: -1\n", std::path::Path::new("s.yaml")).unwrap_err();
     assert!(e.to_string().contains("`seed` = -1: must be an integer >= 0 and <= 18446744073709551615"), "{e}");
 }
+
+/// A greyscale PNG whose header claims `w` × `h` px, with a few bytes of pixel
+/// data: small on disk, enormous if decoded.
+pub fn claimed_png(w: u32, h: u32) -> Vec<u8> {
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend((data.len() as u32).to_be_bytes());
+        let start = out.len();
+        out.extend(kind);
+        out.extend(data);
+        let crc = crc32(&out[start..]);
+        out.extend(crc.to_be_bytes());
+    }
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 0, 0, 0, 0]); // 8-bit greyscale, deflate, no filter, no interlace
+    chunk(&mut png, b"IHDR", &ihdr);
+    // zlib: one stored block of 4 zero bytes (row filter 0 + 3 pixels), Adler-32 = 0x00040001.
+    chunk(&mut png, b"IDAT", &[0x78, 0x01, 0x01, 0x04, 0x00, 0xFB, 0xFF, 0, 0, 0, 0, 0x00, 0x04, 0x00, 0x01]);
+    chunk(&mut png, b"IEND", &[]);
+    png
+}
+
+#[test]
+fn detect_refuses_images_over_the_pixel_limit_from_their_header() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The decompression bomb, and the 20000 × 20000 image that cost 3.1 GB and 15 s.
+    std::fs::write(tmp.path().join("bomb.png"), claimed_png(100_000, 100_000)).unwrap();
+    std::fs::write(tmp.path().join("big.png"), claimed_png(20_000, 20_000)).unwrap();
+    assert!(std::fs::metadata(tmp.path().join("bomb.png")).unwrap().len() < 100);
+    let out = run_within(tmp.path(), &["detect", "bomb.png", "big.png"], 60);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("bomb.png: the image is 100000 × 100000 px (10000.0 megapixels), over the limit of 64.0 megapixels; pass --max-pixels 10000000000"),
+        "{err}"
+    );
+    assert!(err.contains("big.png: the image is 20000 × 20000 px (400.0 megapixels)"), "{err}");
+    assert!(err.contains("2 of 2 image(s) could not be read or were refused") && !err.contains("panicked"), "{err}");
+    assert!(out.stdout.is_empty());
+    // The limit is a flag: a rendered frame one pixel over a lowered limit is refused, at it detected.
+    let smoke = fixture("smoke.yaml");
+    let out = run_in(tmp.path(), &["-q", "render", smoke.to_str().unwrap(), "--frames", "1", "--out", "r"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let frame = image::open(tmp.path().join("r/frame_00000.png")).unwrap();
+    let px = u64::from(frame.width()) * u64::from(frame.height());
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", &(px - 1).to_string(), "r/frame_00000.png"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains(&format!("r/frame_00000.png: the image is {} × {} px", frame.width(), frame.height())));
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", &px.to_string(), "r/frame_00000.png"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("r/frame_00000.png: "));
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", "0", "r/frame_00000.png"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--max-pixels must be at least 1"));
+}
