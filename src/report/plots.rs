@@ -6,6 +6,12 @@
 //! licence) through plotters' pure-Rust `ab_glyph` backend, so no system font or
 //! C library is needed; PNGs are encoded with the `image` crate the rest of
 //! vfmbench uses (plotters' own encoder would pull a second `image` version).
+//!
+//! Must finish on any numbers a results folder holds: axis bounds are always
+//! finite with `lo < hi` (plotters' tick search never ends on an infinite or
+//! empty range). Non-finite values and those beyond ±[`AXIS_LIMIT`] are not
+//! drawn and the legend counts them; an empty series gives an empty panel that
+//! says `n = 0`. Figures of ordinary data are unchanged by these rules.
 
 use std::sync::Once;
 
