@@ -179,3 +179,185 @@ fn experiment_no_report_writes_the_run_only() {
     assert!(dir.join("metrics.csv").exists() && dir.join("run.json").exists());
     assert!(!dir.join("report.md").exists() && !dir.join("plots").exists());
 }
+
+/// Run the binary in `cwd`; kill it and fail if it is still running after `secs` seconds.
+pub fn run_within(cwd: &std::path::Path, args: &[&str], secs: u64) -> std::process::Output {
+    use std::process::Stdio;
+    let logs = tempfile::tempdir().unwrap();
+    let (o, e) = (logs.path().join("out"), logs.path().join("err"));
+    let mut child = bin()
+        .current_dir(cwd)
+        .args(args)
+        .stdout(Stdio::from(std::fs::File::create(&o).unwrap()))
+        .stderr(Stdio::from(std::fs::File::create(&e).unwrap()))
+        .spawn()
+        .expect("the vfmbench binary runs");
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed().as_secs() >= secs {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("`vfmbench {}` did not finish within {secs} s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    std::process::Output { status, stdout: std::fs::read(&o).unwrap(), stderr: std::fs::read(&e).unwrap() }
+}
+
+/// Run the binary with a stdout pipe whose reading end is closed at once (as
+/// `| head -c0` would), so every write to stdout meets EPIPE.
+fn run_with_closed_stdout(cwd: &std::path::Path, args: &[&str]) -> std::process::Output {
+    use std::process::Stdio;
+    let mut child = bin().current_dir(cwd).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("the vfmbench binary runs");
+    drop(child.stdout.take());
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_closed_stdout_ends_quietly_and_the_results_are_still_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke = fixture("smoke.yaml");
+    // `experiment`: nothing reaches stdout, yet the run and its report are complete.
+    let out = run_with_closed_stdout(tmp.path(), &["-q", "experiment", smoke.to_str().unwrap()]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    let dir = tmp.path().join("results/smoke");
+    for f in ["run.json", "metrics.csv", "predictions.csv", "report.md", "report.csv", "plots/r2_vs_paper.png"] {
+        assert!(dir.join(f).exists(), "{f} written despite the closed stdout");
+    }
+    // `detect --json`, many lines: stops at the first failed write, exit 0, no panic.
+    let out = run_in(tmp.path(), &["-q", "render", smoke.to_str().unwrap(), "--frames", "1", "--out", "r"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut args = vec!["detect", "--json"];
+    args.extend(std::iter::repeat_n("r/frame_00000.png", 20));
+    let out = run_with_closed_stdout(tmp.path(), &args);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.is_empty(), "quiet: {err}");
+    // `verify` keeps its verdict (exit 1 here: only k-NN against five families).
+    let out = run_with_closed_stdout(tmp.path(), &["verify", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(!text(&out.stderr).contains("panicked"));
+    // Other commands that print after writing: report, simulate.
+    for args in [vec!["report", dir.to_str().unwrap()], vec!["-q", "simulate", smoke.to_str().unwrap(), "--out", "s.csv"]] {
+        let out = run_with_closed_stdout(tmp.path(), &args);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {}", text(&out.stderr));
+        assert!(out.stderr.is_empty(), "{args:?}: {}", text(&out.stderr));
+    }
+    assert!(tmp.path().join("s.csv").exists());
+}
+
+#[test]
+fn sweep_refuses_a_grid_above_the_limit_and_an_empty_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("base.yaml"), "name: base\nflights: {count: 5, samples: 50}\nmodels:\n  - model: knn\n").unwrap();
+    // 6 keys × 10 values = 10⁶ settings: refused from the count, at once.
+    let ten = "[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]";
+    let keys = ["models.0.n_neighbors", "camera.hfov_deg", "camera.min_side_px", "camera.border_px", "flights.count", "world.boxes"];
+    let grid: String = keys.iter().map(|k| format!("  {k}: {ten}\n")).collect();
+    std::fs::write(tmp.path().join("big.yaml"), format!("name: big\nbase: base.yaml\ngrid:\n{grid}")).unwrap();
+    let out = run_within(tmp.path(), &["-q", "sweep", "big.yaml"], 60);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("big.yaml: the sweep has 1000000 settings") && err.contains("at most 10000 are allowed"), "{err}");
+    assert!(!tmp.path().join("results").exists());
+    // `name: ""` would have replaced the results root itself with the sweep's files.
+    std::fs::create_dir(tmp.path().join("results")).unwrap();
+    std::fs::write(tmp.path().join("results/keep.txt"), "an earlier run").unwrap();
+    std::fs::write(tmp.path().join("e.yaml"), "name: \"\"\nbase: base.yaml\nset: {protocol.cv_folds: 0}\ngrid:\n  models.0.n_neighbors: [3]\n").unwrap();
+    let out = run_within(tmp.path(), &["-q", "sweep", "e.yaml"], 120);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("e.yaml: `name` = \"\": must be 1-64 characters"), "{err}");
+    assert_eq!(std::fs::read_to_string(tmp.path().join("results/keep.txt")).unwrap(), "an earlier run");
+    assert_eq!(std::fs::read_dir(tmp.path().join("results")).unwrap().count(), 1);
+}
+
+#[test]
+fn every_u64_is_a_seed() {
+    // The seed tree's root is a u64: seeds in [2^63, 2^64) were refused as "must be an integer".
+    let tmp = tempfile::tempdir().unwrap();
+    for seed in ["9223372036854775808", "18446744073709551615"] {
+        std::fs::write(tmp.path().join("s.yaml"), format!("name: s\nseed: {seed}\nflights: {{count: 5, samples: 50}}\nmodels:\n  - model: knn\n")).unwrap();
+        let out = run_in(tmp.path(), &["-q", "simulate", "s.yaml", "--out", "s.csv"]);
+        assert!(out.status.success(), "{seed}: {}", text(&out.stderr));
+        let e = vfmbench::config::load(&tmp.path().join("s.yaml")).unwrap();
+        assert_eq!(e.seed.to_string(), seed);
+    }
+    // A seed below 2^63 means what it meant: the same u64 root as before.
+    let e = vfmbench::config::parse("name: s\nseed: 9223372036854775807\n", std::path::Path::new("s.yaml")).unwrap();
+    assert_eq!(e.seed, i64::MAX as u64);
+    let e = vfmbench::config::parse("name: s\nseed: -1\n", std::path::Path::new("s.yaml")).unwrap_err();
+    assert!(e.to_string().contains("`seed` = -1: must be an integer >= 0 and <= 18446744073709551615"), "{e}");
+}
+
+/// A greyscale PNG whose header claims `w` × `h` px, with a few bytes of pixel
+/// data: small on disk, enormous if decoded.
+pub fn claimed_png(w: u32, h: u32) -> Vec<u8> {
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend((data.len() as u32).to_be_bytes());
+        let start = out.len();
+        out.extend(kind);
+        out.extend(data);
+        let crc = crc32(&out[start..]);
+        out.extend(crc.to_be_bytes());
+    }
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 0, 0, 0, 0]); // 8-bit greyscale, deflate, no filter, no interlace
+    chunk(&mut png, b"IHDR", &ihdr);
+    // zlib: one stored block of 4 zero bytes (row filter 0 + 3 pixels), Adler-32 = 0x00040001.
+    chunk(&mut png, b"IDAT", &[0x78, 0x01, 0x01, 0x04, 0x00, 0xFB, 0xFF, 0, 0, 0, 0, 0x00, 0x04, 0x00, 0x01]);
+    chunk(&mut png, b"IEND", &[]);
+    png
+}
+
+#[test]
+fn detect_refuses_images_over_the_pixel_limit_from_their_header() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The decompression bomb, and the 20000 × 20000 image that cost 3.1 GB and 15 s.
+    std::fs::write(tmp.path().join("bomb.png"), claimed_png(100_000, 100_000)).unwrap();
+    std::fs::write(tmp.path().join("big.png"), claimed_png(20_000, 20_000)).unwrap();
+    assert!(std::fs::metadata(tmp.path().join("bomb.png")).unwrap().len() < 100);
+    let out = run_within(tmp.path(), &["detect", "bomb.png", "big.png"], 60);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("bomb.png: the image is 100000 × 100000 px (10000.0 megapixels), over the limit of 64.0 megapixels; pass --max-pixels 10000000000"),
+        "{err}"
+    );
+    assert!(err.contains("big.png: the image is 20000 × 20000 px (400.0 megapixels)"), "{err}");
+    assert!(err.contains("2 of 2 image(s) could not be read or were refused") && !err.contains("panicked"), "{err}");
+    assert!(out.stdout.is_empty());
+    // The limit is a flag: a rendered frame one pixel over a lowered limit is refused, at it detected.
+    let smoke = fixture("smoke.yaml");
+    let out = run_in(tmp.path(), &["-q", "render", smoke.to_str().unwrap(), "--frames", "1", "--out", "r"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let frame = image::open(tmp.path().join("r/frame_00000.png")).unwrap();
+    let px = u64::from(frame.width()) * u64::from(frame.height());
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", &(px - 1).to_string(), "r/frame_00000.png"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains(&format!("r/frame_00000.png: the image is {} × {} px", frame.width(), frame.height())));
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", &px.to_string(), "r/frame_00000.png"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("r/frame_00000.png: "));
+    let out = run_in(tmp.path(), &["detect", "--max-pixels", "0", "r/frame_00000.png"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--max-pixels must be at least 1"));
+}
