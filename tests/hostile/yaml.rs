@@ -615,10 +615,11 @@ fn crlf_bom_and_trailing_noise_mean_the_same_experiment() {
             std::fs::write(&f, v).unwrap();
             match config::load(&f) {
                 Ok(got) => {
-                    let (mut got, mut want) = (got, want.clone());
-                    // `dataset:` paths resolve next to the file, which moved.
-                    got.outputs.dir = want.outputs.dir.clone();
-                    want.source = got.source.clone();
+                    let mut want = want.clone();
+                    // A `dataset:` path resolves next to the file, which moved.
+                    if let (config::Source::Dataset(_), config::Source::Dataset(p)) = (&want.source, &got.source) {
+                        want.source = config::Source::Dataset(p.clone());
+                    }
                     assert_eq!(got, want, "{} ({what}) means something else", shown(p).display());
                 }
                 Err(e) => panic!("{} ({what}) is refused: {e}", shown(p).display()),
