@@ -7,6 +7,13 @@
 //! `name` on target `t` from `model/{name}/{t}/holdout` and
 //! `model/{name}/{t}/fold/{k}`. Models run one after another (each may use all
 //! threads inside), so their timings do not compete.
+//!
+//! Before anything is fitted, the rows present are checked against the
+//! protocol (`protocol::check_sizes`: enough test and training rows, folds of
+//! at least 2 validation rows) and against each model's minimum training rows,
+//! and the standardised matrices against overflow. Each failure is an
+//! [`EvalError`] naming the dataset, the key and the counts — a sweep records it
+//! and runs the next setting; nothing here panics on input.
 
 use std::time::Instant;
 
@@ -228,6 +235,65 @@ fn fit_predict(m: &crate::models::ModelEntry, prep: &Prepared, y: &[f64], seed: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn experiment(yaml: &str) -> Experiment {
+        crate::config::parse(&format!("name: t\ndataset: d.csv\nfeatures: {{markers: 1}}\ntargets: [x]\n{yaml}"), std::path::Path::new("t.yaml")).unwrap()
+    }
+
+    /// `n` one-marker rows, `cx(i)` in the m0_cx column, x = i.
+    fn dataset(n: usize, cx: impl Fn(usize) -> f64) -> (Dataset, DatasetInfo) {
+        let x = Matrix::from_vec(n, 4, (0..n).flat_map(|i| [1.0, cx(i), 100.0 + i as f64, 50.0]).collect());
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let names = ["m0_present", "m0_cx", "m0_cy", "m0_area"].map(String::from).to_vec();
+        let d = Dataset { feature_names: names, x, targets: [t.clone(), t.clone(), t.clone(), t], flight: vec![0; n], step: (0..n as u32).collect() };
+        let info = DatasetInfo { source: "d.csv".into(), sha256: String::new(), rows: n, features: 4, simulation: None, load_s: 0.0 };
+        (d, info)
+    }
+
+    fn run_err(yaml: &str, n: usize, cx: impl Fn(usize) -> f64) -> EvalError {
+        let (d, info) = dataset(n, cx);
+        run(&experiment(yaml), &d, info, &|_| {}).err().expect("refused")
+    }
+
+    #[test]
+    fn impossible_protocols_are_errors_not_panics() {
+        // issue 9 §2.1: 8 rows and 5 folds panicked in kfold.
+        let e = run_err("protocol: {cv_folds: 5}\nmodels: [{model: knn, n_neighbors: 2}]\n", 8, |i| i as f64);
+        assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooManyFolds { cv_folds: 5, n_train: 6 }, .. }), "{e:?}");
+        assert!(e.to_string().starts_with("d.csv: 8 rows: `protocol.cv_folds` = 5: the split leaves 6 training rows"), "{e}");
+        // issue 9 §2.2: no test rows reported R² 1 with NaN MAE.
+        let e = run_err("protocol: {cv_folds: 0, test_ratio: 0.01}\nmodels: [{model: knn, n_neighbors: 2}]\n", 15, |i| i as f64);
+        assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooFewTest { n_test: 0, .. }, .. }), "{e:?}");
+        // A fold too small for the model: said before anything is fitted.
+        let e = run_err("protocol: {cv_folds: 3}\nmodels: [{model: knn, n_neighbors: 2}, {model: knn, name: k5}]\n", 8, |i| i as f64);
+        assert_eq!(
+            e.to_string(),
+            "d.csv: 8 rows: model `k5` needs at least 5 training rows (`models[1].n_neighbors` = 5; at most 4 here), but cross-validation fold 0 has 4"
+        );
+        let (d, info) = dataset(8, |i| i as f64);
+        let ok = run(&experiment("protocol: {cv_folds: 3}\nmodels: [{model: knn, n_neighbors: 4}]\n"), &d, info, &|_| {}).unwrap();
+        assert_eq!((ok.record.protocol.n_train, ok.record.protocol.n_test, ok.record.results[0].cv.len()), (6, 2, 3));
+    }
+
+    #[test]
+    fn a_scaler_overflow_names_the_feature() {
+        // Training values 1e-14 apart (scale 5e-15) and a test value of 1e300:
+        // (1e300 − mean) / 5e-15 does not fit in f64. That is the scaler's
+        // overflow, reported as such, not a non-finite value "in the data".
+        let split = train_test_split(40, 0.25, &mut SeedTree::new(defaults_seed()).stream("split"));
+        let hot = split.test[0];
+        let e = run_err("protocol: {cv_folds: 0}\nmodels: [{model: knn}]\n", 40, |i| if i == hot { 1e300 } else { (i % 2) as f64 * 1e-14 });
+        assert!(matches!(&e, EvalError::Scaler { column, row, part: "test", .. } if column == "m0_cx" && *row == hot), "{e:?}");
+        assert!(
+            e.to_string().contains(&format!("d.csv: feature `m0_cx`: standardising the value 1e300 of dataset row {hot} (0-based, one of the test rows)")),
+            "{e}"
+        );
+        assert!(e.to_string().contains("overflows f64 in the scaler"), "{e}");
+    }
+
+    fn defaults_seed() -> u64 {
+        crate::config::defaults::SEED
+    }
 
     #[test]
     fn test_rows_do_not_influence_the_scaler() {
