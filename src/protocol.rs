@@ -127,6 +127,8 @@ fn folds_range(n_train: usize) -> String {
     let max = n_train / MIN_FOLD_ROWS;
     if max < 2 {
         "only 0, no cross-validation".into()
+    } else if max == 2 {
+        "0 (no cross-validation) or 2".into()
     } else {
         format!("0 (no cross-validation) or 2 to {max}")
     }
@@ -358,6 +360,8 @@ mod tests {
         assert!(e.to_string().starts_with("`protocol.cv_folds` = 5: the split leaves 6 training rows"), "{e}");
         assert!(e.to_string().ends_with("(allowed with 6 training rows: 0 (no cross-validation) or 2 to 3)"), "{e}");
         assert!(check_sizes(8, 0.25, 4).is_err() && check_sizes(8, 0.25, 0).is_ok());
+        let e = check_sizes(8, 0.5, 5).unwrap_err();
+        assert!(e.to_string().ends_with("(allowed with 4 training rows: 0 (no cross-validation) or 2)"), "{e}");
         let e = check_sizes(5, 0.4, 2).unwrap_err();
         assert!(e.to_string().ends_with("(allowed with 3 training rows: only 0, no cross-validation)"), "{e}");
         assert_eq!(check_sizes(100, 0.25, 1).unwrap_err().key(), "protocol.cv_folds");

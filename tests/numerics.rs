@@ -94,11 +94,40 @@ fn absent_fill_near_the_f64_limit_is_standardised() {
 
 #[test]
 fn distance_weights_survive_overflowing_distances() {
-    // issue 9 §2.5: `absent_fill: 1e154` unstandardised → every squared distance
-    // to a row that sees another marker is inf → 0/0 = NaN, and no report.
+    // issue 9 §2.5: absent markers filled with 1e154, unstandardised: the squared
+    // distance between rows that see different markers is inf, so a test row
+    // whose set of markers no training row shares had every neighbour at inf →
+    // 0/0 = NaN (exit 0, report skipped with a warning). Four markers: eight
+    // rows see each one alone, and six rows each see a pair no other row sees.
     let tmp = tempfile::tempdir().unwrap();
+    let m = 4;
+    let mut csv = String::from("flight,step,x_m,y_m,z_m,yaw_deg");
+    for i in 0..m {
+        csv.push_str(&format!(",m{i}_present,m{i}_cx,m{i}_cy,m{i}_area"));
+    }
+    csv.push('\n');
+    let mut sets: Vec<Vec<usize>> = (0..m).flat_map(|i| std::iter::repeat_n(vec![i], 8)).collect();
+    for a in 0..m {
+        sets.extend((a + 1..m).map(|b| vec![a, b]));
+    }
+    for (k, seen) in sets.iter().enumerate() {
+        csv.push_str(&format!("0,{k},{},{},1.5,{}", 0.1 * k as f64, 1.0 + 0.05 * k as f64, (k * 29) % 360));
+        for i in 0..m {
+            if seen.contains(&i) {
+                csv.push_str(&format!(",1,{},{},{}", 100 + 9 * k % 400, 50 + 13 * k % 300, 400 + k));
+            } else {
+                csv.push_str(",0,1e154,1e154,1e154");
+            }
+        }
+        csv.push('\n');
+    }
+    std::fs::write(tmp.path().join("far.csv"), csv).unwrap();
     let knn = "  - model: knn\n    weights: distance\n  - model: knn\n    name: knn_l1\n    weights: distance\n    metric: manhattan\n";
-    let out = simulated(tmp.path(), "far", "{absent_fill: 1.0e154}", "{standardize: false, cv_folds: 0}", knn);
+    let yaml = format!(
+        "name: far\nseed: 3\ndataset: far.csv\nfeatures: {{markers: {m}}}\nprotocol: {{standardize: false, cv_folds: 0}}\ntargets: [x]\nmodels:\n{knn}"
+    );
+    std::fs::write(tmp.path().join("far.yaml"), yaml).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "far.yaml"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(!text(&out.stderr).contains("warning"), "{}", text(&out.stderr));
     finite_metrics(&tmp.path().join("results/far"));
@@ -116,12 +145,12 @@ fn a_sweep_records_a_setting_the_data_cannot_split() {
         "name: base\ndataset: small.csv\nfeatures: {markers: 1}\ntargets: [x]\nmodels:\n  - model: knn\n    n_neighbors: 2\n",
     )
     .unwrap();
-    std::fs::write(tmp.path().join("s.yaml"), "name: folds\nbase: base.yaml\ngrid:\n  protocol.cv_folds: [2, 5]\n").unwrap();
+    std::fs::write(tmp.path().join("s.yaml"), "name: folds\nbase: base.yaml\ngrid:\n  protocol.cv_folds: [2, 10]\n").unwrap();
     let out = run_in(tmp.path(), &["-q", "sweep", "s.yaml"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let csv = std::fs::read_to_string(tmp.path().join("results/folds/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2, "header and the one setting that ran: {csv}");
     let md = std::fs::read_to_string(tmp.path().join("results/folds/sweep.md")).unwrap();
     assert!(md.contains("## Settings that could not run"), "{md}");
-    assert!(md.contains("setting 1 (protocol.cv_folds=5): small.csv: 12 rows: `protocol.cv_folds` = 5: the split leaves 9 training rows"), "{md}");
+    assert!(md.contains("setting 1 (protocol.cv_folds=10): small.csv: 12 rows: `protocol.cv_folds` = 10: the split leaves 9 training rows"), "{md}");
 }

@@ -257,7 +257,10 @@ mod tests {
 
     #[test]
     fn impossible_protocols_are_errors_not_panics() {
-        // issue 9 §2.1: 8 rows and 5 folds panicked in kfold.
+        // issue 9 §2.1: fewer training rows than folds panicked in kfold.
+        let e = run_err("protocol: {cv_folds: 5, test_ratio: 0.5}\nmodels: [{model: knn, n_neighbors: 2}]\n", 8, |i| i as f64);
+        assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooManyFolds { cv_folds: 5, n_train: 4 }, .. }), "{e:?}");
+        // Folds of one validation row each (R² undefined on every fold).
         let e = run_err("protocol: {cv_folds: 5}\nmodels: [{model: knn, n_neighbors: 2}]\n", 8, |i| i as f64);
         assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooManyFolds { cv_folds: 5, n_train: 6 }, .. }), "{e:?}");
         assert!(e.to_string().starts_with("d.csv: 8 rows: `protocol.cv_folds` = 5: the split leaves 6 training rows"), "{e}");
