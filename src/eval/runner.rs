@@ -252,7 +252,7 @@ mod tests {
 
     fn run_err(yaml: &str, n: usize, cx: impl Fn(usize) -> f64) -> EvalError {
         let (d, info) = dataset(n, cx);
-        run(&experiment(yaml), &d, info, &|_| {}).err().expect("refused")
+        run(&experiment(yaml), &d, info, &|_| {}).expect_err("refused")
     }
 
     #[test]
