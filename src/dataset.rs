@@ -114,7 +114,7 @@ impl Dataset {
     /// Write the CSV to `path` atomically (temporary file in the same folder,
     /// then rename), creating parent folders.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
-        crate::report::write_atomic(path, self.to_csv_string().as_bytes())
+        crate::io::write_atomic(path, self.to_csv_string().as_bytes())
     }
 
     /// Read a dataset CSV whose features must be exactly `encoder`'s columns.

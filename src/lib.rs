@@ -13,8 +13,9 @@
 //!
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). Only `cli`, `dataset` and `report` touch the
-//! filesystem; everything else is pure and deterministic given the experiment seed
-//! (`rng`).
+//! filesystem, and they write through `io` (atomic file and folder writes, the
+//! bottom of the module graph); everything else is pure and deterministic given
+//! the experiment seed (`rng`).
 
 pub mod cli;
 pub mod config;
@@ -22,6 +23,7 @@ pub mod dataset;
 pub mod eval;
 pub mod features;
 pub mod generate;
+pub mod io;
 pub mod matrix;
 pub mod models;
 pub mod observe;

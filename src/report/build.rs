@@ -5,9 +5,10 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::config::Target;
+use crate::io::write_atomic;
 
 use super::compare::{compare, Comparison};
-use super::files::{read_record, write_atomic};
+use super::files::read_record;
 use super::markdown::{report_csv, report_md};
 use super::paper::{published_tables, table6, Tolerances};
 use super::plots::{r2_bars, scatter, scatter_grid, Scatter};

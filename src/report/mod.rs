@@ -3,8 +3,9 @@
 //! published tables (`report.md`, `report.csv`, figures) and the verdict
 //! `verify` turns into an exit code.
 //!
-//! Owns: every file vfmbench writes under `results/`, and the atomic-write
-//! helpers the rest of the crate uses. Reads results only; never re-runs models.
+//! Owns: the layout and content of every file vfmbench writes under `results/`
+//! (written through `crate::io`'s atomic writes). Reads results only; never
+//! re-runs models.
 
 pub mod build;
 pub mod compare;
@@ -13,4 +14,6 @@ pub mod markdown;
 pub mod paper;
 pub mod plots;
 
-pub use files::{metrics_csv, predictions_csv, read_record, write_atomic, write_dir_atomic, write_run, METRICS_COLUMNS};
+/// Transitional: `cli.rs` still names it here; new code uses `crate::io`.
+pub use crate::io::write_dir_atomic;
+pub use files::{metrics_csv, predictions_csv, read_record, write_run, METRICS_COLUMNS};
