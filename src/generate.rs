@@ -28,6 +28,7 @@
 
 use rayon::prelude::*;
 
+use crate::angle::wrap_deg_360;
 use crate::config::{FeatureConfig, FlightConfig, SimConfig};
 use crate::dataset::Dataset;
 use crate::features::FeatureEncoder;
@@ -35,7 +36,7 @@ use crate::matrix::Matrix;
 use crate::observe::{Detection, Observer};
 use crate::rng::{self, SeedTree};
 use crate::sim::flight::simulate_flight;
-use crate::sim::geometry::{wrap_deg_360, Pose};
+use crate::sim::geometry::Pose;
 use crate::sim::{Flight, FlightFrame, SimError, Warehouse};
 
 /// Figures about one simulation, for the run record.

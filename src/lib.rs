@@ -13,10 +13,14 @@
 //!
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). Only `cli`, `dataset` and `report` touch the
-//! filesystem, and they write through `io` (atomic file and folder writes, the
-//! bottom of the module graph); everything else is pure and deterministic given
-//! the experiment seed (`rng`).
+//! filesystem (writing through `io`); everything else is pure and deterministic
+//! given the experiment seed (`rng`).
+//!
+//! Below the stages sit small shared modules that import nothing else of the
+//! crate: `angle` (degree wrapping), `io` (atomic file and folder writes),
+//! `matrix` and `rng`.
 
+pub mod angle;
 pub mod cli;
 pub mod config;
 pub mod dataset;

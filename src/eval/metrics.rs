@@ -19,8 +19,8 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::angle::wrap_deg_180;
 use crate::matrix::{mul_pow2, pow2_above};
-use crate::sim::geometry::wrap_deg_180;
 
 /// `e` such that every value of `y` and `pred` is below `2^e` in magnitude.
 fn common_pow2(y: &[f64], pred: &[f64]) -> i32 {

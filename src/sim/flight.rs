@@ -25,10 +25,11 @@
 
 use rayon::prelude::*;
 
+use crate::angle::wrap_deg_180;
 use crate::config::FlightConfig;
 use crate::rng::{self, SeedTree, StreamRng};
 
-use super::geometry::{wrap_deg_180, Pose, Pt3};
+use super::geometry::{Pose, Pt3};
 use super::world::Warehouse;
 use super::SimError;
 

@@ -3,24 +3,11 @@
 
 use nalgebra::{Point3, Rotation3, Vector3};
 
+use crate::angle::wrap_deg_360;
+
 pub type Vec3 = Vector3<f64>;
 pub type Pt3 = Point3<f64>;
 pub type Rot3 = Rotation3<f64>;
-
-/// Wrap an angle in degrees to [0, 360).
-pub fn wrap_deg_360(a: f64) -> f64 {
-    let w = a.rem_euclid(360.0);
-    if w >= 360.0 {
-        0.0
-    } else {
-        w
-    }
-}
-
-/// Wrap an angle difference in degrees to [-180, 180).
-pub fn wrap_deg_180(a: f64) -> f64 {
-    (a + 180.0).rem_euclid(360.0) - 180.0
-}
 
 /// A drone pose in the world frame. Angles follow aviation conventions on the
 /// body frame (x forward, y left, z up): yaw counter-clockwise from +x, pitch
@@ -133,15 +120,6 @@ mod tests {
 
     fn unit_box() -> Obb {
         Obb { center: Pt3::new(0.0, 0.0, 0.0), axes: [Vec3::x(), Vec3::y(), Vec3::z()], half: [1.0, 1.0, 1.0] }
-    }
-
-    #[test]
-    fn wraps() {
-        assert_eq!(wrap_deg_360(-5.0), 355.0);
-        assert_eq!(wrap_deg_360(725.0), 5.0);
-        assert_eq!(wrap_deg_180(190.0), -170.0);
-        assert_eq!(wrap_deg_180(-190.0), 170.0);
-        assert_eq!(wrap_deg_180(180.0), -180.0);
     }
 
     #[test]
