@@ -4,7 +4,8 @@
 //!
 //! A frame is rendered only if some marker could be detected in it: facing the
 //! camera, unoccluded, fully inside the image and with a perimeter of at least
-//! the detector's minimum (`min_marker_perimeter_rate` × the image's larger side).
+//! the detector's minimum (`min_marker_perimeter_rate` × the image's larger side,
+//! measured with the detector's own `aruco::perimeter`).
 //! Frames failing that cannot yield a detection, so skipping them changes no
 //! result and saves most of the rendering.
 
@@ -46,7 +47,7 @@ impl RenderedObserver {
 
     /// Whether any marker could be detected from `pose` (see the module docs).
     pub fn worth_rendering(&self, pose: &Pose) -> bool {
-        self.renderer.truth(pose).iter().any(|d| perimeter(d) >= self.min_perimeter_px)
+        self.renderer.truth(pose).iter().any(|d| aruco::perimeter(&d.corners) >= self.min_perimeter_px)
     }
 
     /// The detector's markers in the frame seen from `pose`, by increasing id.
@@ -57,9 +58,4 @@ impl RenderedObserver {
         let (gray, _) = self.renderer.render_gray(pose, rng);
         self.detector.detect(&gray)
     }
-}
-
-fn perimeter(d: &Detection) -> f64 {
-    let c = &d.corners;
-    (0..4).map(|i| ((c[i][0] - c[(i + 1) % 4][0]).powi(2) + (c[i][1] - c[(i + 1) % 4][1]).powi(2)).sqrt()).sum()
 }

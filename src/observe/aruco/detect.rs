@@ -654,7 +654,10 @@ fn reorder_clockwise(c: &mut [[f64; 2]; 4]) {
     }
 }
 
-fn perimeter(c: &[[f64; 2]; 4]) -> f64 {
+/// Perimeter in pixels of a quadrilateral (the sum of its four sides): the
+/// detector's size of a candidate, and the size `observe::rendered` screens
+/// frames with before rendering them.
+pub fn perimeter(c: &[[f64; 2]; 4]) -> f64 {
     (0..4).map(|i| ((c[i][0] - c[(i + 1) % 4][0]).powi(2) + (c[i][1] - c[(i + 1) % 4][1]).powi(2)).sqrt()).sum()
 }
 

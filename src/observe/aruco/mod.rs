@@ -21,5 +21,5 @@ pub mod score;
 #[cfg(test)]
 mod tests;
 
-pub use detect::{to_gray, CornerRefinement, Detector, DetectorParams};
+pub use detect::{perimeter, to_gray, CornerRefinement, Detector, DetectorParams};
 pub use dictionary::Dictionary;
