@@ -28,31 +28,47 @@ fn reference() -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(fixture("parity/reference.json")).unwrap()).unwrap()
 }
 
+/// Each entry of [`entries`]'s experiment: its name, the reference script's
+/// name for it, and how many seeds our side is averaged over. Every entry is
+/// listed by name; there is no fall-back, so a new entry (or family) without a
+/// reference fails the test instead of being checked against another's.
+const REFERENCES: [(&str, &str, usize); 7] = [
+    ("adaboost", "adaboost", 20),
+    ("adaboost_full_depth", "adaboost_full_depth", 6),
+    ("mlp", "mlp", 6),
+    ("knn", "knn", 1),
+    ("random_forest", "rf", 6),
+    ("xgboost", "xgboost", 1),
+    ("xgboost_pre1", "xgboost_pre1", 1),
+];
+
+/// The reference name and seed count of the entry named `name`.
+fn reference_of(name: &str) -> Result<(&'static str, usize), String> {
+    REFERENCES.iter().find(|(ours, _, _)| *ours == name).map(|&(_, theirs, seeds)| (theirs, seeds)).ok_or_else(|| {
+        let known: Vec<&str> = REFERENCES.iter().map(|r| r.0).collect();
+        format!("model entry `{name}` has no scikit-learn/xgboost reference in tests/parity.rs (known: {}); add it to REFERENCES and to scripts/sklearn_reference.py", known.join(", "))
+    })
+}
+
 /// Our models, by the reference script's names.
 fn entries() -> Vec<(&'static str, ModelEntry, usize)> {
     let yaml = "name: parity\nmodels:\n  - model: adaboost\n  - model: adaboost\n    name: adaboost_full_depth\n    max_depth: null\n  - model: mlp\n  - model: knn\n  - model: random_forest\n  - model: xgboost\n  - model: xgboost\n    name: xgboost_pre1\n    max_depth: 3\n    learning_rate: 0.1\n";
     let exp = config::parse(yaml, std::path::Path::new("parity.yaml")).unwrap();
-    let seeds = |n: &str| match n {
-        "adaboost" => 20,
-        "knn" | "xgboost" | "xgboost_pre1" => 1,
-        _ => 6,
-    };
     exp.models
         .into_iter()
         .map(|m| {
-            let reference_name = match m.name.as_str() {
-                "random_forest" => "rf",
-                "adaboost" => "adaboost",
-                "adaboost_full_depth" => "adaboost_full_depth",
-                "mlp" => "mlp",
-                "knn" => "knn",
-                "xgboost" => "xgboost",
-                _ => "xgboost_pre1",
-            };
-            let n = seeds(&m.name);
+            let (reference_name, n) = reference_of(&m.name).unwrap_or_else(|e| panic!("{e}"));
             (reference_name, m, n)
         })
         .collect()
+}
+
+#[test]
+fn an_unknown_model_name_has_no_reference() {
+    let err = reference_of("gradient_boosting").unwrap_err();
+    assert!(err.contains("`gradient_boosting`") && err.contains("no scikit-learn/xgboost reference"), "{err}");
+    assert_eq!(reference_of("random_forest"), Ok(("rf", 6)));
+    assert_eq!(reference_of("xgboost_pre1"), Ok(("xgboost_pre1", 1)));
 }
 
 #[test]
@@ -75,6 +91,7 @@ fn every_family_matches_the_reference_libraries() {
         let yte: Vec<f64> = split.test.iter().map(|&i| y[i]).collect();
         for (name, entry, n_seeds) in entries() {
             let r = &rf["results"][t.name()][name]["summary"];
+            assert!(r.is_object(), "reference.json has no results for target {} model `{name}`; rerun scripts/sklearn_reference.py", t.name());
             let (ref_r2, ref_r2_sd, ref_n) = (r["r2"]["mean"].as_f64().unwrap(), r["r2"]["std"].as_f64().unwrap(), r["n_runs"].as_f64().unwrap());
             let (ref_mae, ref_mae_sd) = (r["mae"]["mean"].as_f64().unwrap(), r["mae"]["std"].as_f64().unwrap());
             let mut r2s = Vec::new();
