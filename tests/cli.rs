@@ -11,18 +11,16 @@ fn experiment_writes_the_documented_results() {
     let stdout = text(&out.stdout);
     assert!(stdout.contains("smoke — 500 rows (375 train / 125 test), 108 features"), "{stdout}");
     let dir = tmp.path().join("results/smoke");
-    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let mut lines = metrics.lines();
-    assert_eq!(lines.next().unwrap(), vfmbench::report::METRICS_COLUMNS.join(","));
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 8, "4 targets x 2 models");
-    assert_eq!((rows[0][0], rows[0][1]), ("x", "knn"));
-    assert_eq!((rows[7][0], rows[7][1]), ("yaw", "knn_distance"));
-    for r in &rows {
-        let r2: f64 = r[3].parse().unwrap();
+    let metrics = Csv::read(&dir.join("metrics.csv"));
+    assert_eq!(metrics.header, vfmbench::report::METRICS_COLUMNS);
+    assert_eq!(metrics.rows.len(), 8, "4 targets x 2 models");
+    assert_eq!((metrics.get(0, "target"), metrics.get(0, "model")), ("x", "knn"));
+    assert_eq!((metrics.get(7, "target"), metrics.get(7, "model")), ("yaw", "knn_distance"));
+    for (i, r) in metrics.rows.iter().enumerate() {
+        let r2: f64 = metrics.get(i, "r2").parse().unwrap();
         assert!(r2 > 0.5 && r2 <= 1.0, "k-NN learns every target on the smoke data: {r:?}");
-        assert!(!r[9].is_empty() && !r[10].is_empty(), "CV mean and std present");
-        assert_eq!(r[6].is_empty(), r[0] != "yaw", "circular MAE only for yaw");
+        assert!(!metrics.get(i, "cv_r2_mean").is_empty() && !metrics.get(i, "cv_r2_std").is_empty(), "CV mean and std present");
+        assert_eq!(metrics.get(i, "circular_mae").is_empty(), metrics.get(i, "target") != "yaw", "circular MAE only for yaw");
     }
     let rec = vfmbench::report::read_record(&dir).unwrap();
     assert_eq!(rec.name, "smoke");
@@ -111,13 +109,11 @@ fn sweep_runs_every_setting_and_ranks_them() {
     .unwrap();
     let out = run_in(tmp.path(), &["-q", "sweep", "s.yaml"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let csv = std::fs::read_to_string(tmp.path().join("results/tiny/sweep.csv")).unwrap();
-    let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "setting,seed,camera.hfov_deg,models.0.n_neighbors,target,model,r2,mae,rmse,fit_s,predict_s,r2_paper,delta_r2");
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 8, "4 settings x 2 targets");
-    assert_eq!((rows[2][2], rows[2][3], rows[2][4]), ("60", "5", "x"));
-    assert_eq!(rows[0][11], "0.976", "the paper's K-NN x R²");
+    let csv = Csv::read(&tmp.path().join("results/tiny/sweep.csv"));
+    assert_eq!(csv.header.join(","), "setting,seed,camera.hfov_deg,models.0.n_neighbors,target,model,r2,mae,rmse,fit_s,predict_s,r2_paper,delta_r2");
+    assert_eq!(csv.rows.len(), 8, "4 settings x 2 targets");
+    assert_eq!((csv.get(2, "camera.hfov_deg"), csv.get(2, "models.0.n_neighbors"), csv.get(2, "target")), ("60", "5", "x"));
+    assert_eq!(csv.get(0, "r2_paper"), "0.976", "the paper's K-NN x R²");
     let md = std::fs::read_to_string(tmp.path().join("results/tiny/sweep.md")).unwrap();
     assert!(md.contains("| camera.hfov_deg=80, models.0.n_neighbors=3 |"), "{md}");
     // A bad value is refused before anything runs.

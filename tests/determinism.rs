@@ -22,8 +22,7 @@ fn same_yaml_same_bytes_with_1_and_2_threads() {
 
 /// metrics.csv without the timing columns (fit_s, predict_s).
 fn metrics_without_timings(dir: &std::path::Path) -> Vec<String> {
-    let m = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    m.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 7 && *i != 8).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
+    Csv::read(&dir.join("metrics.csv")).lines_without(&["fit_s", "predict_s"])
 }
 
 #[test]

@@ -42,9 +42,8 @@ fn a_constant_target_has_an_undefined_r2_everywhere() {
     let rec = vfmbench::report::read_record(&dir).unwrap();
     assert!(rec.results[1].holdout.r2.is_nan() && rec.results[1].cv_r2_mean.is_some_and(f64::is_nan));
     assert!(rec.results[0].holdout.r2_defined().is_some(), "x varies: R² is defined");
-    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let zrow: Vec<&str> = metrics.lines().find(|l| l.starts_with("z,")).unwrap().split(',').collect();
-    assert_eq!(zrow[3], "NaN", "{metrics}");
+    let metrics = Csv::read(&dir.join("metrics.csv"));
+    assert_eq!(metrics.get(metrics.find("target", "z"), "r2"), "NaN", "{:?}", metrics.rows);
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("| K-NN | `knn` | 0.000 | 0.047 | undefined | 0.966 | – |"), "{report}");
     assert!(report.contains("R² of `knn` is undefined (the test values of z have zero variance)"), "{report}");

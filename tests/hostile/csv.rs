@@ -389,9 +389,10 @@ fn neutral_spellings_read_as_the_same_dataset() {
     };
     let want = read(base()).expect("the export reads back");
     let text = String::from_utf8(base().to_vec()).unwrap();
+    let meta = Csv::parse(&text).header.iter().map(|h| h == "flight" || h == "step").collect::<Vec<_>>();
     // Every field of every row, or (`values`) only the targets and features.
     let each = |f: &dyn Fn(&str) -> String, values_only: bool| {
-        let row = |l: &str| l.split(',').enumerate().map(|(j, v)| if values_only && j < 2 { v.to_string() } else { f(v) }).collect::<Vec<_>>().join(",");
+        let row = |l: &str| l.split(',').enumerate().map(|(j, v)| if values_only && meta[j] { v.to_string() } else { f(v) }).collect::<Vec<_>>().join(",");
         text.lines().enumerate().map(|(i, l)| if i == 0 { l.to_string() } else { row(l) }).collect::<Vec<_>>().join("\n") + "\n"
     };
     let variants: [(&str, String); NEUTRAL] = [
@@ -422,7 +423,8 @@ fn extreme_finite_values_are_refused_or_give_finite_metrics() {
     // the data or a run with finite metrics.
     let mut failures = Vec::new();
     for value in EXTREMES {
-        for (col_name, col) in [("feature m1_cx", 11usize), ("target x_m", 2)] {
+        let header = Csv::parse(std::str::from_utf8(base()).unwrap());
+        for (col_name, col) in [("feature m1_cx", header.col("m1_cx")), ("target x_m", header.col("x_m"))] {
             for every_row in [false, true] {
                 let text = String::from_utf8(base().to_vec()).unwrap();
                 let mut k = 0;
