@@ -93,3 +93,32 @@ fn report_and_verify_refuse_a_folder_without_results() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("not a vfmbench run record"));
 }
+
+#[test]
+fn report_and_verify_refuse_a_record_of_another_version() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = smoke_run(tmp.path());
+    let path = dir.join("run.json");
+    let report_before = std::fs::read(dir.join("report.md")).unwrap();
+    let original: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(original["record_version"], vfmbench::eval::record::RECORD_VERSION, "a run writes the current version");
+    let mut newer = original.clone();
+    newer["record_version"] = serde_json::json!(2);
+    let mut unversioned = original.clone();
+    unversioned.as_object_mut().unwrap().remove("record_version");
+    for (rec, want) in [(newer, "run record version 2 is not supported: this vfmbench"), (unversioned, "not a vfmbench run record: it has no `record_version`")]
+    {
+        std::fs::write(&path, serde_json::to_string_pretty(&rec).unwrap()).unwrap();
+        for cmd in ["report", "verify"] {
+            let out = run_in(tmp.path(), &[cmd, "results/rep"]);
+            let err = text(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+            assert!(err.contains("results/rep/run.json: ") && err.contains(want) && err.contains("version 1"), "{cmd}: {err}");
+        }
+    }
+    assert_eq!(std::fs::read(dir.join("report.md")).unwrap(), report_before, "a refused record leaves the report as it was");
+    // The same record with its version restored reads again.
+    std::fs::write(&path, serde_json::to_string_pretty(&original).unwrap()).unwrap();
+    let out = run_in(tmp.path(), &["report", "results/rep"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}

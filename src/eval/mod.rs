@@ -3,13 +3,14 @@
 //! run record that results are made of.
 //!
 //! Owns: wall-clock timing of fits and predictions (the only place vfmbench reads
-//! the clock for results), and assembling [`record::RunRecord`]. Must not: write
-//! files (that is `report`), or touch test rows before predicting them.
+//! the clock for results), assembling [`record::RunRecord`], and parsing one back
+//! (refusing a record of another layout version). Must not: read or write files
+//! (that is `report`), or touch test rows before predicting them.
 
 pub mod metrics;
 pub mod record;
 pub mod runner;
 
 pub use metrics::Metrics;
-pub use record::{FoldResult, ModelResult, RunRecord};
+pub use record::{FoldResult, ModelResult, RecordError, RunRecord};
 pub use runner::{run, EvalError, Predictions, RunOutput, TargetPredictions};

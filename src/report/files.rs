@@ -115,9 +115,10 @@ pub fn write_run(dir: &Path, rec: &RunRecord, preds: Option<(&Predictions, &Data
     write_dir_atomic(dir, &files)
 }
 
-/// Read a run folder's `run.json` (a folder or the file itself).
+/// Read a run folder's `run.json` (a folder or the file itself); a record of
+/// another `record_version` is refused (see `eval::record`).
 pub fn read_record(path: &Path) -> Result<RunRecord, String> {
     let file = if path.extension().is_some_and(|e| e == "json") && !path.is_dir() { path.to_path_buf() } else { path.join("run.json") };
     let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: cannot read the run record: {e}", file.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: not a vfmbench run record: {e}", file.display()))
+    RunRecord::from_json(&text).map_err(|e| format!("{}: {e}", file.display()))
 }
