@@ -13,15 +13,21 @@
 //!
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). Only `cli`, `dataset` and `report` touch the
-//! filesystem; everything else is pure and deterministic given the experiment seed
-//! (`rng`).
+//! filesystem (writing through `io`); everything else is pure and deterministic
+//! given the experiment seed (`rng`).
+//!
+//! Below the stages sit small shared modules that import nothing else of the
+//! crate: `angle` (degree wrapping), `io` (atomic file and folder writes),
+//! `matrix` and `rng`.
 
+pub mod angle;
 pub mod cli;
 pub mod config;
 pub mod dataset;
 pub mod eval;
 pub mod features;
 pub mod generate;
+pub mod io;
 pub mod matrix;
 pub mod models;
 pub mod observe;
