@@ -24,9 +24,9 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use crate::config::Target;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
 
@@ -226,6 +226,56 @@ pub fn hex(bytes: &[u8]) -> String {
         let _ = write!(s, "{b:02x}");
     }
     s
+}
+
+/// A regression target: one column of the drone's ground-truth pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Target {
+    X,
+    Y,
+    Z,
+    Yaw,
+}
+
+impl Target {
+    pub const ALL: [Target; 4] = [Target::X, Target::Y, Target::Z, Target::Yaw];
+
+    /// The YAML / metrics name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::X => "x",
+            Target::Y => "y",
+            Target::Z => "z",
+            Target::Yaw => "yaw",
+        }
+    }
+
+    /// The dataset column (with unit).
+    pub fn column(self) -> &'static str {
+        match self {
+            Target::X => "x_m",
+            Target::Y => "y_m",
+            Target::Z => "z_m",
+            Target::Yaw => "yaw_deg",
+        }
+    }
+
+    pub fn unit(self) -> &'static str {
+        match self {
+            Target::Yaw => "deg",
+            _ => "m",
+        }
+    }
+
+    /// Yaw is an angle: its errors also get a wrapped (circular) metric.
+    pub fn is_angle(self) -> bool {
+        matches!(self, Target::Yaw)
+    }
+
+    pub fn from_name(s: &str) -> Option<Target> {
+        Target::ALL.into_iter().find(|t| t.name() == s)
+    }
 }
 
 #[cfg(test)]

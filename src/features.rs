@@ -12,7 +12,9 @@
 //! The marker id itself is implicit in the column position: this is how the
 //! paper's "ArUco ID" feature reaches the models.
 
-use crate::config::FeatureConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::check::{pos_of, Bound, Checker, ConfigError, Interval, Sp};
 use crate::observe::Detection;
 
 /// Encodes detections into fixed-width rows.
@@ -73,6 +75,72 @@ impl FeatureEncoder {
             out[4 * self.markers] = compass_deg.unwrap_or(self.absent_fill);
         }
     }
+}
+
+/// Defaults and where they come from. "§" = a section of Ekici et al., Drones 2023, 7(1):3.
+pub mod defaults {
+    /// Value of `m{id}_cx`, `m{id}_cy`, `m{id}_area` for a marker not seen. The
+    /// paper does not say; 0 is what a zero-initialised feature row holds.
+    pub const ABSENT_FILL: f64 = 0.0;
+    /// Compass noise (1σ) when `features.compass` is on.
+    pub const COMPASS_NOISE_DEG: f64 = 2.0;
+}
+
+/// Feature encoding (§2.3).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FeatureConfig {
+    /// `paper`: per marker id `m{id}_present, m{id}_cx, m{id}_cy, m{id}_area`.
+    pub encoding: String,
+    /// Number of marker ids (columns = 4 × markers).
+    pub markers: usize,
+    pub absent_fill: f64,
+    pub compass: bool,
+    pub compass_noise_deg: f64,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        FeatureConfig {
+            encoding: "paper".into(),
+            markers: 27,
+            absent_fill: defaults::ABSENT_FILL,
+            compass: false,
+            compass_noise_deg: defaults::COMPASS_NOISE_DEG,
+        }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFeatures {
+    pub encoding: Option<Sp<String>>,
+    pub markers: Option<Sp<i64>>,
+    pub absent_fill: Option<Sp<f64>>,
+    pub compass: Option<Sp<bool>>,
+    pub compass_noise_deg: Option<Sp<f64>>,
+}
+
+pub fn check_features(raw: Option<&RawFeatures>, sim_markers: Option<usize>, ck: &Checker) -> Result<FeatureConfig, ConfigError> {
+    use defaults as d;
+    let empty = RawFeatures::default();
+    let r = raw.unwrap_or(&empty);
+    let encoding = ck.choice("features.encoding", &r.encoding, "paper", &["paper"])?.to_string();
+    let default_markers = sim_markers.unwrap_or(27);
+    let markers = ck.count_in("features.markers", &r.markers, default_markers, 1, 1000)?;
+    if let (Some(m), Some(s)) = (sim_markers, r.markers.as_ref()) {
+        if m != markers {
+            return Err(ck.invalid(
+                "features.markers",
+                pos_of(s),
+                markers,
+                format!("must equal the number of markers in the simulated world ({m}), or be left out"),
+            ));
+        }
+    }
+    let absent_fill = ck.f64_in("features.absent_fill", &r.absent_fill, d::ABSENT_FILL, Interval::new(Bound::Open, Bound::Open))?;
+    let compass = ck.bool_or(&r.compass, false);
+    let compass_noise_deg = ck.f64_in("features.compass_noise_deg", &r.compass_noise_deg, d::COMPASS_NOISE_DEG, Interval::closed(0.0, 180.0))?;
+    Ok(FeatureConfig { encoding, markers, absent_fill, compass, compass_noise_deg })
 }
 
 #[cfg(test)]

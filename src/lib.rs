@@ -16,6 +16,7 @@
 //! filesystem; everything else is pure and deterministic given the experiment seed
 //! (`rng`).
 
+pub mod check;
 pub mod cli;
 pub mod config;
 pub mod dataset;

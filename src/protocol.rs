@@ -35,6 +35,9 @@
 //! the column scaled by a power of two, which is exact, so a finite column always
 //! gets a finite mean and scale.
 
+use serde::{Deserialize, Serialize};
+
+use crate::check::{pos_of, Bound, Checker, ConfigError, Interval, Pos, Sp};
 use crate::matrix::{mul_pow2, pow2_above, Matrix};
 use crate::rng::{self, StreamRng};
 
@@ -285,6 +288,67 @@ fn scaled_moments(x: &Matrix, j: usize) -> (f64, f64) {
     let mean_s = x.iter_rows().map(|r| mul_pow2(r[j], -e)).sum::<f64>() / n;
     let var_s = x.iter_rows().map(|r| (mul_pow2(r[j], -e) - mean_s).powi(2)).sum::<f64>() / n;
     (mul_pow2(mean_s, e), mul_pow2(var_s.sqrt(), e))
+}
+
+/// Defaults and where they come from. "§" = a section of Ekici et al., Drones 2023, 7(1):3.
+pub mod defaults {
+
+    /// §2: "The dataset was split into 75% training and 25% testing".
+    pub const TEST_RATIO: f64 = 0.25;
+    /// §2.3.2: k-fold cross-validation; k = 5 is scikit-learn's `cross_val_score` default.
+    pub const CV_FOLDS: usize = 5;
+}
+
+/// Evaluation protocol (§2, §2.3.2).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProtocolConfig {
+    pub test_ratio: f64,
+    pub standardize: bool,
+    /// 0 = no cross-validation.
+    pub cv_folds: usize,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        ProtocolConfig { test_ratio: defaults::TEST_RATIO, standardize: true, cv_folds: defaults::CV_FOLDS }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawProtocol {
+    pub test_ratio: Option<Sp<f64>>,
+    pub standardize: Option<Sp<bool>>,
+    pub cv_folds: Option<Sp<i64>>,
+}
+
+pub fn check_protocol(raw: Option<&RawProtocol>, ck: &Checker) -> Result<ProtocolConfig, ConfigError> {
+    use defaults as d;
+    let empty = RawProtocol::default();
+    let r = raw.unwrap_or(&empty);
+    let test_ratio = ck.f64_in("protocol.test_ratio", &r.test_ratio, d::TEST_RATIO, Interval::new(Bound::Excl(0.0), Bound::Excl(1.0)))?;
+    let standardize = ck.bool_or(&r.standardize, true);
+    let cv_folds = ck.count_in("protocol.cv_folds", &r.cv_folds, d::CV_FOLDS, 0, 100)?;
+    if cv_folds == 1 {
+        let p = r.cv_folds.as_ref().map_or(Pos::UNKNOWN, pos_of);
+        return Err(ck.invalid("protocol.cv_folds", p, 1, "must be 0 (no cross-validation) or an integer in [2, 100]"));
+    }
+    Ok(ProtocolConfig { test_ratio, standardize, cv_folds })
+}
+
+/// The split and the folds must leave rows to train and to test on. For a
+/// simulated source the row count (`flights.samples`) is known here, so the
+/// rules of `protocol::check_sizes` are applied now, pointing at the key in the
+/// file; `eval::run` applies them again to the rows actually present (the only
+/// check a `dataset:` source gets).
+pub fn check_protocol_fits(p: &ProtocolConfig, samples: usize, raw: Option<&RawProtocol>, ck: &Checker) -> Result<(), ConfigError> {
+    let Err(e) = check_sizes(samples, p.test_ratio, p.cv_folds) else { return Ok(()) };
+    let pr = raw;
+    let pos = match e.key() {
+        "protocol.cv_folds" => pr.and_then(|r| r.cv_folds.as_ref()).map_or(Pos::UNKNOWN, pos_of),
+        _ => pr.and_then(|r| r.test_ratio.as_ref()).map_or(Pos::UNKNOWN, pos_of),
+    };
+    Err(ck.invalid(e.key(), pos, e.value(), format!("{} (`flights.samples` = {samples})", e.detail())))
 }
 
 #[cfg(test)]

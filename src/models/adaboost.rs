@@ -62,8 +62,8 @@ use serde::{Deserialize, Serialize};
 
 use super::tree::{block_rows, check_max_depth, present, scale_targets, unscale, RowBlock, Tree, TreeData, TreeParams};
 use super::{check_fit_input, Family, ModelError, Regressor};
-use crate::config::check::{Checker, Interval, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{Checker, Interval, Sp};
 use crate::matrix::Matrix;
 use crate::rng::{uniform01, SeedTree, StreamRng};
 

@@ -54,8 +54,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{check_fit_input, Family, ModelError, Regressor};
-use crate::config::check::{Checker, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{Checker, Sp};
 use crate::matrix::{mul_pow2, pow2_above, Matrix};
 
 /// How neighbours' targets are averaged.

@@ -101,8 +101,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize, Serializer};
 
 use super::{check_fit_input, Family, ModelError, Regressor};
-use crate::config::check::{pos_of, Bound, Checker, Interval, Sp};
-use crate::config::{ConfigError, Pos};
+use crate::check::{pos_of, Bound, Checker, Interval, Sp};
+use crate::check::{ConfigError, Pos};
 use crate::matrix::Matrix;
 use crate::rng::{self, SeedTree, StreamRng};
 

@@ -51,8 +51,8 @@ use super::tree::{
     block_rows, check_max_depth, check_max_features, present, scale_targets, unscale, MaxFeatures, RawMaxFeatures, RowBlock, Tree, TreeData, TreeParams,
 };
 use super::{check_fit_input, Family, ModelError, Regressor};
-use crate::config::check::{Checker, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{Checker, Sp};
 use crate::matrix::Matrix;
 use crate::rng::{below, SeedTree};
 

@@ -23,8 +23,8 @@ use serde::de::{self, DeserializeOwned, DeserializeSeed, IntoDeserializer, MapAc
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::{ModelError, Regressor};
-use crate::config::check::{pos_of, Checker, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{pos_of, valid_name, Checker, Sp, NAME_RULE};
 use crate::matrix::Matrix;
 
 /// One model family: its YAML name, its hyper-parameters and how to fit it.
@@ -258,10 +258,6 @@ impl<'de> Deserialize<'de> for RawModelEntry {
     }
 }
 
-fn valid_name(s: &str) -> bool {
-    !s.is_empty() && s.len() <= 64 && s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')) && !s.starts_with('.')
-}
-
 /// Check the `models:` list. Absent → every family with its defaults.
 pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> Result<Vec<ModelEntry>, ConfigError> {
     let Some(list) = raw else {
@@ -290,12 +286,7 @@ pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> 
             None => params.family().to_string(),
             Some(n) => {
                 if !valid_name(&n.value) {
-                    return Err(ck.invalid(
-                        &format!("{key}.name"),
-                        pos_of(n),
-                        format!("{:?}", n.value),
-                        "must be 1-64 characters of A-Z a-z 0-9 _ - . (not starting with '.')",
-                    ));
+                    return Err(ck.invalid(&format!("{key}.name"), pos_of(n), format!("{:?}", n.value), NAME_RULE));
                 }
                 n.value.clone()
             }

@@ -80,8 +80,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::{check_fit_input, ModelError, Regressor};
-use crate::config::check::{pos_of, Checker, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{pos_of, Checker, Sp};
 use crate::matrix::{mul_pow2, pow2_above, Matrix};
 use crate::rng::{below, shuffle, StreamRng};
 
@@ -1220,7 +1220,7 @@ fn reduce(c: impl Iterator<Item = (usize, Option<Cand>)>) -> Option<(usize, Cand
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::check::Checker;
+    use crate::check::Checker;
     use crate::rng::{uniform01, SeedTree};
     use std::path::Path;
 

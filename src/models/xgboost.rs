@@ -93,8 +93,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{check_fit_input, Family, ModelError, Regressor};
-use crate::config::check::{Bound, Checker, Interval, Sp};
-use crate::config::ConfigError;
+use crate::check::ConfigError;
+use crate::check::{Bound, Checker, Interval, Sp};
 use crate::matrix::Matrix;
 use crate::rng::{self, SeedTree};
 
@@ -1598,7 +1598,7 @@ mod tests {
 
     fn check(src: &str) -> Result<XgbParams, ConfigError> {
         let raw: RawXgBoost = serde_saphyr::from_str(src)
-            .map_err(|e| ConfigError::new(Path::new("t.yaml"), Default::default(), crate::config::ConfigErrorKind::Syntax(e.to_string()), None))?;
+            .map_err(|e| ConfigError::new(Path::new("t.yaml"), Default::default(), crate::check::ConfigErrorKind::Syntax(e.to_string()), None))?;
         XgBoost::check(&raw, &Checker::new(Path::new("t.yaml"), src), "models[0]")
     }
 
@@ -1658,7 +1658,7 @@ mod tests {
         // Unknown keys (xgboost's aliases included) and wrong types are refused by the parser.
         for src in ["eta: 0.1", "max_leaves: 4", "max_depth: deep", "n_estimators: 2.5"] {
             let e = check(src).expect_err(src);
-            assert!(matches!(e.kind, crate::config::ConfigErrorKind::Syntax(_)), "{src}: {e}");
+            assert!(matches!(e.kind, crate::check::ConfigErrorKind::Syntax(_)), "{src}: {e}");
         }
     }
 }

@@ -24,7 +24,7 @@ pub(crate) mod test_scene {
     use crate::sim::Warehouse;
 
     pub fn world() -> Warehouse {
-        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).expect("test world")
+        Warehouse::build(&crate::sim::settings::fixtures::world(), &mut SeedTree::new(1).stream("world")).expect("test world")
     }
 
     /// A pose `dist` metres in front of marker `id`, at its height, looking at it.
@@ -39,9 +39,9 @@ pub(crate) mod test_scene {
 pub use projected::ProjectedObserver;
 pub use rendered::RenderedObserver;
 
-use crate::config::{CameraConfig, Observation};
 use crate::rng::StreamRng;
 use crate::sim::geometry::Pose;
+use crate::sim::settings::{CameraConfig, Observation};
 use crate::sim::Warehouse;
 
 /// The observation mode of `camera.observation`.

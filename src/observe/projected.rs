@@ -8,9 +8,9 @@
 //! then, optionally, each corner gets Gaussian pixel noise (`pixel_noise_px`, 1σ)
 //! and the detection is dropped with probability `dropout` (a missed detection).
 
-use crate::config::CameraConfig;
 use crate::rng::{self, StreamRng};
 use crate::sim::geometry::Pose;
+use crate::sim::settings::CameraConfig;
 use crate::sim::{Camera, Warehouse};
 
 use super::Detection;
@@ -72,9 +72,9 @@ impl ProjectedObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::CameraConfig;
     use crate::rng::SeedTree;
     use crate::sim::geometry::{Pt3, Vec3};
+    use crate::sim::settings::CameraConfig;
 
     use crate::observe::test_scene::{facing_pose, world};
 
@@ -85,7 +85,7 @@ mod tests {
     #[test]
     fn marker_straight_ahead_is_seen_at_the_centre() {
         let w = world();
-        let obs = ProjectedObserver::new(&crate::config::fixtures::camera());
+        let obs = ProjectedObserver::new(&crate::sim::settings::fixtures::camera());
         let pose = facing_pose(&w, 22, 2.0);
         let dets = obs.observe(&w, &pose, &mut rng());
         let d = dets.iter().find(|d| d.id == 22).expect("marker 22 seen");
@@ -102,7 +102,7 @@ mod tests {
     #[test]
     fn behind_the_camera_is_not_seen() {
         let w = world();
-        let obs = ProjectedObserver::new(&crate::config::fixtures::camera());
+        let obs = ProjectedObserver::new(&crate::sim::settings::fixtures::camera());
         let mut pose = facing_pose(&w, 22, 2.0);
         pose.yaw_rad += std::f64::consts::PI;
         assert!(obs.observe(&w, &pose, &mut rng()).iter().all(|d| d.id != 22));
@@ -111,7 +111,7 @@ mod tests {
     #[test]
     fn marker_facing_away_is_not_seen() {
         let w = world();
-        let obs = ProjectedObserver::new(&crate::config::fixtures::camera());
+        let obs = ProjectedObserver::new(&crate::sim::settings::fixtures::camera());
         // Stand behind rack 22's back-to-back partner (25, west face) looking east at
         // the island's east face from its back side: put the camera west of the
         // island looking east toward marker 22's back.
@@ -132,7 +132,7 @@ mod tests {
     #[test]
     fn marker_behind_a_rack_is_not_seen() {
         let w = world();
-        let obs = ProjectedObserver::new(&crate::config::fixtures::camera());
+        let obs = ProjectedObserver::new(&crate::sim::settings::fixtures::camera());
         // Marker 17 is on the west wall facing east. From just east of the centre
         // island, at marker height, the island's middle rack (y 6.75–8.25) stands
         // in the line of sight; from just west of the island nothing does.
@@ -151,26 +151,26 @@ mod tests {
                 [p.u, p.v]
             }),
         };
-        assert!(far.min_side() > crate::config::fixtures::camera().min_side_px);
+        assert!(far.min_side() > crate::sim::settings::fixtures::camera().min_side_px);
     }
 
     #[test]
     fn too_small_or_outside_is_not_seen() {
         let w = world();
-        let mut cfg = crate::config::fixtures::camera();
+        let mut cfg = crate::sim::settings::fixtures::camera();
         let pose = facing_pose(&w, 22, 2.0);
         cfg.min_side_px = 200.0;
         assert!(ProjectedObserver::new(&cfg).observe(&w, &pose, &mut rng()).iter().all(|d| d.id != 22));
         // Turned 40° away: the marker leaves the 70° field of view.
         let mut turned = pose;
         turned.yaw_rad += 40f64.to_radians();
-        assert!(ProjectedObserver::new(&crate::config::fixtures::camera()).observe(&w, &turned, &mut rng()).iter().all(|d| d.id != 22));
+        assert!(ProjectedObserver::new(&crate::sim::settings::fixtures::camera()).observe(&w, &turned, &mut rng()).iter().all(|d| d.id != 22));
     }
 
     #[test]
     fn grazing_angle_is_not_seen() {
         let w = world();
-        let obs = ProjectedObserver::new(&crate::config::fixtures::camera());
+        let obs = ProjectedObserver::new(&crate::sim::settings::fixtures::camera());
         let m = &w.markers[22];
         // 80° off the marker's normal, looking at it.
         let a = 80f64.to_radians();
@@ -185,12 +185,12 @@ mod tests {
     fn noise_and_dropout() {
         let w = world();
         let pose = facing_pose(&w, 22, 2.0);
-        let clean = ProjectedObserver::new(&crate::config::fixtures::camera()).observe(&w, &pose, &mut rng());
-        let noisy = ProjectedObserver::new(&CameraConfig { pixel_noise_px: 1.0, ..crate::config::fixtures::camera() }).observe(&w, &pose, &mut rng());
+        let clean = ProjectedObserver::new(&crate::sim::settings::fixtures::camera()).observe(&w, &pose, &mut rng());
+        let noisy = ProjectedObserver::new(&CameraConfig { pixel_noise_px: 1.0, ..crate::sim::settings::fixtures::camera() }).observe(&w, &pose, &mut rng());
         let (a, b) = (&clean[0], &noisy[0]);
         let dev = (a.corners[0][0] - b.corners[0][0]).abs();
         assert!(dev > 0.0 && dev < 6.0);
-        let drop = ProjectedObserver::new(&CameraConfig { dropout: 0.999999, ..crate::config::fixtures::camera() });
+        let drop = ProjectedObserver::new(&CameraConfig { dropout: 0.999999, ..crate::sim::settings::fixtures::camera() });
         assert!(drop.observe(&w, &pose, &mut rng()).is_empty());
     }
 }

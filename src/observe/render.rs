@@ -608,15 +608,15 @@ pub fn render_frame(world: &Warehouse, camera: &Camera, pose: &Pose, opts: &Rend
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::CameraConfig;
     use crate::rng::SeedTree;
+    use crate::sim::settings::CameraConfig;
 
     use crate::observe::test_scene::{facing_pose, world};
 
     #[test]
     fn marker_straight_ahead_is_drawn_where_it_projects() {
         let w = world();
-        let cam = Camera::new(&crate::config::fixtures::camera());
+        let cam = Camera::new(&crate::sim::settings::fixtures::camera());
         let r = Renderer::new(&w, &cam, RenderOptions::default());
         let pose = facing_pose(&w, 22, 1.5);
         let (img, truth) = r.render_gray(&pose, &mut SeedTree::new(0).stream("n"));
@@ -635,7 +635,7 @@ mod tests {
     #[test]
     fn marker_behind_a_rack_is_hidden_in_the_image_and_the_truth() {
         let w = world();
-        let cam = Camera::new(&crate::config::fixtures::camera());
+        let cam = Camera::new(&crate::sim::settings::fixtures::camera());
         let r = Renderer::new(&w, &cam, RenderOptions::default());
         // As in `projected`: marker 17 on the west wall, the island in between.
         let m = &w.markers[17];
@@ -655,7 +655,7 @@ mod tests {
     #[test]
     fn rendering_is_deterministic_and_noise_follows_the_stream() {
         let w = world();
-        let cam = Camera::new(&CameraConfig { resolution_px: [160, 120], ..crate::config::fixtures::camera() });
+        let cam = Camera::new(&CameraConfig { resolution_px: [160, 120], ..crate::sim::settings::fixtures::camera() });
         let pose = facing_pose(&w, 5, 2.0);
         let opts = RenderOptions { sensor: SensorNoise { blur_sigma_px: 0.8, noise_sigma: 4.0 }, ..RenderOptions::default() };
         let (a, ta) = render_frame(&w, &cam, &pose, &opts, &mut SeedTree::new(3).stream("n"));

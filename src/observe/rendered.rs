@@ -8,9 +8,9 @@
 //! Frames failing that cannot yield a detection, so skipping them changes no
 //! result and saves most of the rendering.
 
-use crate::config::{CameraConfig, CornerRefinement};
 use crate::rng::StreamRng;
 use crate::sim::geometry::Pose;
+use crate::sim::settings::{CameraConfig, CornerRefinement};
 use crate::sim::{Camera, Warehouse};
 
 use super::aruco::{self, Detector, DetectorParams};

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::config::Target;
+use crate::dataset::Target;
 
 use super::compare::{compare, Comparison};
 use super::files::{read_record, write_atomic};

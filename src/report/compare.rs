@@ -6,7 +6,7 @@
 //! An undefined R² (NaN, see `eval::metrics`) fails its cell with a message that
 //! says so, and has no place in a ranking by R².
 
-use crate::config::Target;
+use crate::dataset::Target;
 use crate::eval::{ModelResult, RunRecord};
 
 use super::paper::{PublishedRow, PublishedTable, Table6Row, Tolerances};

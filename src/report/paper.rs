@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
-use crate::config::Target;
+use crate::dataset::Target;
 
 /// One printed row of Tables 2–5.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,7 @@
 //! grows right and v down, so the image spans [-0.5, w - 0.5] × [-0.5, h - 0.5]
 //! and the principal point of a centred optical axis is ((w-1)/2, (h-1)/2).
 
-use crate::config::CameraConfig;
+use crate::sim::settings::CameraConfig;
 
 use super::geometry::{Pose, Pt3, Rot3, Vec3};
 

@@ -25,8 +25,8 @@
 
 use rayon::prelude::*;
 
-use crate::config::FlightConfig;
 use crate::rng::{self, SeedTree, StreamRng};
+use crate::sim::settings::FlightConfig;
 
 use super::geometry::{wrap_deg_180, Pose, Pt3};
 use super::world::Warehouse;
@@ -348,7 +348,7 @@ pub fn simulate_flight(world: &Warehouse, cfg: &FlightConfig, rng: &mut StreamRn
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::OscillationConfig;
+    use crate::sim::settings::OscillationConfig;
     use crate::sim::world::Warehouse;
 
     fn flight_cfg() -> FlightConfig {
@@ -361,7 +361,7 @@ mod tests {
     }
 
     fn world() -> Warehouse {
-        Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
+        Warehouse::build(&crate::sim::settings::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap()
     }
 
     #[test]
@@ -415,7 +415,7 @@ mod tests {
         let e = simulate_flight(&w, &cfg, &mut SeedTree::new(1).stream("f"), 0).unwrap_err();
         assert!(matches!(e, SimError::PlannerGrid { limit: MAX_PLANNER_CELLS, .. }), "{e:?}");
         assert!(e.to_string().contains("flights.step_m"), "{e}");
-        let big = crate::config::WorldConfig { hall_m: [1000.0, 1000.0, 5.0], ..crate::config::fixtures::world() };
+        let big = crate::sim::settings::WorldConfig { hall_m: [1000.0, 1000.0, 5.0], ..crate::sim::settings::fixtures::world() };
         let w = Warehouse::build(&big, &mut SeedTree::new(1).stream("world")).unwrap();
         let e = simulate_flight(&w, &flight_cfg(), &mut SeedTree::new(1).stream("f"), 0).unwrap_err();
         assert!(matches!(e, SimError::PlannerGrid { cells, .. } if cells > 3.9e8), "{e:?}");

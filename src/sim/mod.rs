@@ -16,6 +16,7 @@
 pub mod camera;
 pub mod flight;
 pub mod geometry;
+pub mod settings;
 pub mod world;
 
 pub use camera::Camera;

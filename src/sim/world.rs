@@ -33,8 +33,8 @@
 //! marker sits 2 mm in front of the rack face. "Upper right" is as seen by a
 //! viewer facing the rack.
 
-use crate::config::{IslandFaces, WorldConfig};
 use crate::rng::{self, StreamRng};
+use crate::sim::settings::{IslandFaces, WorldConfig};
 
 use super::geometry::{footprints_overlap, Obb, Pt3, Vec3};
 
@@ -371,7 +371,7 @@ mod tests {
     use crate::rng::SeedTree;
 
     fn default_world() -> WorldConfig {
-        crate::config::fixtures::world()
+        crate::sim::settings::fixtures::world()
     }
 
     fn build() -> Warehouse {

@@ -14,12 +14,12 @@ use rayon::prelude::*;
 
 use super::score::Score;
 use super::{Detector, DetectorParams, Dictionary};
-use crate::config::{CameraConfig, FlightConfig, WorldConfig};
 use crate::observe::render::{RenderOptions, Renderer, SensorNoise};
 use crate::observe::Detection;
 use crate::rng::SeedTree;
 use crate::sim::flight::simulate_flight;
 use crate::sim::geometry::Pose;
+use crate::sim::settings::{CameraConfig, FlightConfig, WorldConfig};
 use crate::sim::{Camera, Warehouse};
 
 /// A marker drawn axis-aligned: `cell` px per cell, a white quiet zone of one cell,
@@ -93,7 +93,7 @@ struct Sample {
 /// `stride`-th frame of flights 0.., keeping those with ≥ 1 marker in the truth (or
 /// none, if `empty`), until `n` frames.
 fn sample_frames(seed: u64, n: usize, stride: usize, empty: bool, opts: RenderOptions) -> Sample {
-    sample_frames_with(&crate::config::fixtures::world(), &crate::config::fixtures::camera(), seed, n, stride, empty, opts)
+    sample_frames_with(&crate::sim::settings::fixtures::world(), &crate::sim::settings::fixtures::camera(), seed, n, stride, empty, opts)
 }
 
 /// [`sample_frames`] in a given world and camera.
@@ -163,7 +163,8 @@ fn noise_and_blur_degrade_recall_smoothly_without_wrong_ids() {
     let mut figures = Vec::new();
     for (blur, noise) in [(0.0, 0.0), (0.5, 2.0), (1.0, 5.0), (1.5, 10.0), (2.5, 20.0)] {
         let opts = RenderOptions { sensor: SensorNoise { blur_sigma_px: blur, noise_sigma: noise }, ..RenderOptions::default() };
-        let sample = Sample { renderer: Renderer::new(&world_default(11), &Camera::new(&crate::config::fixtures::camera()), opts), poses: base.poses.clone() };
+        let sample =
+            Sample { renderer: Renderer::new(&world_default(11), &Camera::new(&crate::sim::settings::fixtures::camera()), opts), poses: base.poses.clone() };
         let s = score(&sample, &det, 5);
         assert_eq!(s.wrong, 0, "blur {blur} noise {noise}: {}", s.report());
         figures.push((blur, noise, s.recall_from(0.0).2, s.recall_from(20.0).2));
@@ -177,7 +178,7 @@ fn noise_and_blur_degrade_recall_smoothly_without_wrong_ids() {
 }
 
 fn world_default(seed: u64) -> Warehouse {
-    Warehouse::build(&crate::config::fixtures::world(), &mut SeedTree::new(seed).stream("sim/world")).expect("default world")
+    Warehouse::build(&crate::sim::settings::fixtures::world(), &mut SeedTree::new(seed).stream("sim/world")).expect("default world")
 }
 
 #[test]

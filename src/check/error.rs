@@ -1,4 +1,4 @@
-//! Configuration errors: every one names the file, line and column, the key, the
+//! Configuration errors (of an experiment file, a sweep file or any section): every one names the file, line and column, the key, the
 //! value and what is allowed, and shows the offending line with a caret.
 //!
 //! What is shown stays short whatever the input: a long source line is cut to a

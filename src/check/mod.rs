@@ -1,13 +1,30 @@
-//! Helpers that turn raw, span-carrying YAML values into checked values, or into a
-//! [`ConfigError`] that names the key, the value and what is allowed.
+//! The bottom of the configuration: what every stage uses to check its own YAML
+//! section — spans (`Sp`, [`Pos`]), the [`Checker`] that turns raw, span-carrying
+//! values into checked ones or into a [`ConfigError`] naming the file, line,
+//! column, key, value and what is allowed, and the shared name rule.
 //!
-//! Used by `config` for the experiment sections and by each model family for its
-//! hyper-parameters, so every rejection reads the same way.
+//! Each stage owns its section (its `Raw…` type, its checked type with
+//! documented defaults and its checker: `sim::settings`, `features`, `protocol`,
+//! `models`); `config` composes them. So every rejection reads the same way.
+//!
+//! Must not: import any other module of the crate (it sits below all of them),
+//! know any section's keys, or read files.
+
+mod error;
+
+pub use error::{render_snippet, ConfigError, ConfigErrorData, ConfigErrorKind, Pos};
 
 use std::fmt::Display;
 use std::path::Path;
 
-use super::error::{render_snippet, ConfigError, ConfigErrorKind, Pos};
+/// The rule for names that become folder or column names (`name:` of an
+/// experiment, a sweep or a models entry).
+pub const NAME_RULE: &str = "must be 1-64 characters of A-Z a-z 0-9 _ - . (not starting with '.')";
+
+/// Whether `s` follows [`NAME_RULE`].
+pub fn valid_name(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 64 && !s.starts_with('.') && s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+}
 
 /// A YAML value with its location.
 pub type Sp<T> = serde_saphyr::Spanned<T>;
@@ -96,6 +113,14 @@ pub struct Checker<'a> {
 impl<'a> Checker<'a> {
     pub fn new(file: &'a Path, src: &'a str) -> Self {
         Checker { file, src }
+    }
+
+    /// Where a top-level key (`world:` …) starts, for errors about a whole section.
+    pub fn top_key_pos(&self, key: &str) -> Pos {
+        self.src
+            .lines()
+            .position(|l| l.strip_prefix(key).is_some_and(|rest| rest.trim_start().starts_with(':')))
+            .map_or(Pos::UNKNOWN, |i| Pos { line: i as u64 + 1, col: 1 })
     }
 
     /// An error about `key` at `pos`.
@@ -199,6 +224,29 @@ impl<'a> Checker<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn names() {
+        for ok in ["paper", "x_axis", "a.b-c_1", &"n".repeat(64)] {
+            assert!(valid_name(ok), "{ok}");
+        }
+        for bad in ["", ".hidden", "a/b", "a b", "é", &"n".repeat(65)] {
+            assert!(!valid_name(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn top_keys() {
+        let ck = Checker::new(
+            Path::new("e.yaml"),
+            "name: x
+world:
+  hall_m: [1, 2, 3]
+",
+        );
+        assert_eq!(ck.top_key_pos("world"), Pos { line: 2, col: 1 });
+        assert_eq!(ck.top_key_pos("flights"), Pos::UNKNOWN);
+    }
 
     #[test]
     fn intervals() {
