@@ -17,10 +17,12 @@
 //! given the experiment seed (`rng`).
 //!
 //! Below the stages sit small shared modules that import nothing else of the
-//! crate: `angle` (degree wrapping), `io` (atomic file and folder writes),
-//! `matrix` and `rng`.
+//! crate: `angle` (degree wrapping), `check` (the YAML checking helpers every
+//! stage's section uses), `io` (atomic file and folder writes), `matrix` and
+//! `rng`.
 
 pub mod angle;
+pub mod check;
 pub mod cli;
 pub mod config;
 pub mod dataset;
