@@ -1,6 +1,7 @@
 //! Integration tests: the `vfmbench` binary end to end on small fixtures.
 //! One test binary (as ripgrep and hyperfine do); modules by topic.
 
+mod architecture;
 mod bounded_memory;
 mod cli;
 mod determinism;
