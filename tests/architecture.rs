@@ -203,10 +203,6 @@ fn top_level_modules_form_no_cycle() {
 #[test]
 fn no_pipeline_stage_imports_config() {
     let edges = module_edges();
-    let bad: Vec<String> = PIPELINE_STAGES
-        .iter()
-        .filter(|s| edges.get(**s).is_some_and(|t| t.contains("config")))
-        .map(|s| s.to_string())
-        .collect();
+    let bad: Vec<String> = PIPELINE_STAGES.iter().filter(|s| edges.get(**s).is_some_and(|t| t.contains("config"))).map(|s| s.to_string()).collect();
     assert!(bad.is_empty(), "pipeline stages that import config (they must take plain data): {bad:?}");
 }
