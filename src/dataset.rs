@@ -30,6 +30,16 @@ use crate::config::Target;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
 
+/// A field longer than this many characters is shown cut in the middle in an
+/// error message (an unclosed quote makes one field of the rest of the file).
+pub const MAX_SHOWN_CHARS: usize = 80;
+
+/// Largest accepted magnitude of a position target (`x_m`, `y_m`, `z_m`), in
+/// metres: far beyond any flight, and small enough that every metric of
+/// predictions in that range is finite (squared errors stay near 1e31, far
+/// from f64's 1.8e308).
+pub const MAX_POSITION_M: f64 = 1e15;
+
 /// Metadata columns, first in every file.
 pub const META_COLUMNS: [&str; 2] = ["flight", "step"];
 
@@ -57,13 +67,13 @@ pub enum DatasetError {
     NoRows { path: PathBuf },
     #[error("{path}:{line}: expected {expected} fields, found {got}")]
     FieldCount { path: PathBuf, line: u64, expected: usize, got: usize },
-    #[error("{path}:{line}: column `{column}`: {value:?} is not a number")]
+    #[error("{path}:{line}: column `{column}`: {:?} is not a number", elide(.value, MAX_SHOWN_CHARS))]
     Parse { path: PathBuf, line: u64, column: String, value: String },
-    #[error("{path}:{line}: column `{column}`: {value} is not allowed (values must be finite)")]
+    #[error("{path}:{line}: column `{column}`: {} is not allowed (values must be finite)", elide(.value, MAX_SHOWN_CHARS))]
     NonFinite { path: PathBuf, line: u64, column: String, value: String },
-    #[error("{path}:{line}: column `{column}`: {value} is outside {allowed}")]
+    #[error("{path}:{line}: column `{column}`: {} is outside {allowed}", elide(.value, MAX_SHOWN_CHARS))]
     OutOfRange { path: PathBuf, line: u64, column: String, value: String, allowed: &'static str },
-    #[error("{path}:{line}: column `{column}`: {value:?} must be a non-negative integer")]
+    #[error("{path}:{line}: column `{column}`: {:?} must be a non-negative integer", elide(.value, MAX_SHOWN_CHARS))]
     Meta { path: PathBuf, line: u64, column: String, value: String },
     #[error("{path}: malformed CSV: {err}")]
     Csv { path: PathBuf, err: String },
@@ -149,14 +159,18 @@ impl Dataset {
         let (mut flight, mut step) = (Vec::new(), Vec::new());
         for rec in rdr.records() {
             let rec = rec.map_err(|e| DatasetError::Csv { path: p(), err: e.to_string() })?;
-            let line = rec.position().map_or(0, |q| q.line());
+            // The csv crate counts only `\n` in its line numbers, so a file with
+            // `\r` line ends would put every fault on line 1: count the line
+            // ends before the record (only when reporting a fault).
+            let line = || line_at(text, rec.position().map_or(0, |q| q.byte()));
             if rec.len() != ncols {
-                return Err(DatasetError::FieldCount { path: p(), line, expected: ncols, got: rec.len() });
+                return Err(DatasetError::FieldCount { path: p(), line: line(), expected: ncols, got: rec.len() });
             }
             for (j, field) in rec.iter().enumerate() {
                 let field = field.trim();
                 if j < 2 {
-                    let v: u32 = field.parse().map_err(|_| DatasetError::Meta { path: p(), line, column: expected[j].clone(), value: field.to_string() })?;
+                    let v: u32 =
+                        field.parse().map_err(|_| DatasetError::Meta { path: p(), line: line(), column: expected[j].clone(), value: field.to_string() })?;
                     if j == 0 {
                         flight.push(v)
                     } else {
@@ -164,17 +178,27 @@ impl Dataset {
                     }
                     continue;
                 }
-                let v: f64 = field.parse().map_err(|_| DatasetError::Parse { path: p(), line, column: expected[j].clone(), value: field.to_string() })?;
+                let v: f64 =
+                    field.parse().map_err(|_| DatasetError::Parse { path: p(), line: line(), column: expected[j].clone(), value: field.to_string() })?;
                 if !v.is_finite() {
-                    return Err(DatasetError::NonFinite { path: p(), line, column: expected[j].clone(), value: field.to_string() });
+                    return Err(DatasetError::NonFinite { path: p(), line: line(), column: expected[j].clone(), value: field.to_string() });
                 }
                 if j == 5 && !(0.0..360.0).contains(&v) {
                     return Err(DatasetError::OutOfRange {
                         path: p(),
-                        line,
+                        line: line(),
                         column: expected[j].clone(),
                         value: field.to_string(),
                         allowed: "[0, 360) (the true heading in degrees; wrap it before import)",
+                    });
+                }
+                if (2..5).contains(&j) && v.abs() > MAX_POSITION_M {
+                    return Err(DatasetError::OutOfRange {
+                        path: p(),
+                        line: line(),
+                        column: expected[j].clone(),
+                        value: field.to_string(),
+                        allowed: "[-1e15, 1e15] (the true position in metres; a larger one would overflow the metrics)",
                     });
                 }
                 if j < 6 {
@@ -189,6 +213,34 @@ impl Dataset {
         }
         Ok(Dataset { feature_names, x: Matrix::from_vec(flight.len(), nf, data), targets, flight, step })
     }
+}
+
+/// The 1-based line of the record that starts at or after byte `byte` of `text`, counting `\n`, `\r\n` and a lone
+/// `\r` each as one line end.
+fn line_at(text: &str, byte: u64) -> u64 {
+    let b = text.as_bytes();
+    let mut end = usize::try_from(byte).map_or(b.len(), |x| x.min(b.len()));
+    // The csv crate's record position can be before the blank lines it skips
+    // (and a `\r\n`'s `\n`); a record never starts with a line end.
+    while end < b.len() && (b[end] == b'\r' || b[end] == b'\n') {
+        end += 1;
+    }
+    // A `\r\n` counts once, at its `\r`.
+    let ends = b[..end].iter().enumerate().filter(|&(i, &c)| c == b'\r' || (c == b'\n' && (i == 0 || b[i - 1] != b'\r'))).count();
+    u64::try_from(ends).map_or(u64::MAX, |n| n.saturating_add(1))
+}
+
+/// `s` whole if it has at most `max` characters, else its first and last
+/// `max / 2` characters around a note of its length.
+pub fn elide(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
+    let n = s.chars().count();
+    if n <= max {
+        return s.into();
+    }
+    let keep = max / 2;
+    let head: String = s.chars().take(keep).collect();
+    let tail: String = s.chars().skip(n - keep).collect();
+    format!("{head} … ({n} characters) … {tail}").into()
 }
 
 /// A short description of how `got` differs from `want`.
@@ -296,6 +348,53 @@ mod tests {
         assert!(e.contains("`flight`") && e.contains("non-negative integer"), "{e}");
         let e = Dataset::read_csv(Path::new("/nonexistent/x.csv"), &enc()).unwrap_err().to_string();
         assert!(e.contains("/nonexistent/x.csv: cannot read"), "{e}");
+    }
+
+    #[test]
+    fn faults_are_on_the_right_line_whatever_the_line_ends() {
+        // The csv crate counts only `\n`: with `\r` line ends every fault was on line 1.
+        let good = small().to_csv_string();
+        let row = good.lines().nth(1).unwrap().to_string();
+        let bad = format!("{good}{}\n", row.replacen("320.5", "abc", 1));
+        for (what, text) in [("lf", bad.clone()), ("crlf", bad.replace('\n', "\r\n")), ("cr", bad.replace('\n', "\r")), ("bom", format!("\u{feff}{bad}"))] {
+            let e = err(&text);
+            assert!(e.starts_with("data.csv:4: column `m0_cx`"), "{what}: {e}");
+        }
+        let e = err(&format!("{good}\r\r1,2,3\r"));
+        assert!(e.starts_with("data.csv:6: expected 14 fields, found 3"), "{e}");
+        assert_eq!((line_at("a\rb\r\nc\nd", 0), line_at("a\rb\r\nc\nd", 3), line_at("a\rb\r\nc\nd", 8)), (1, 3, 4));
+    }
+
+    #[test]
+    fn a_long_field_is_cut_in_the_message() {
+        // An unclosed quote made one field of the rest of the file, all of it in the message.
+        let good = small().to_csv_string();
+        let header = good.lines().next().unwrap();
+        let row = good.lines().nth(1).unwrap();
+        let tail: String = (0..200).map(|i| format!("{row}{i}\n")).collect();
+        let e = err(&format!("{header}\n{}\"\n{tail}", &row[..row.len() - 1]));
+        assert!(e.starts_with("data.csv:2: column `m1_area`: \"0,3,1.5,"), "{e}");
+        assert!(e.len() < 300 && e.contains(" characters) … "), "{e}");
+        let long = "9".repeat(400);
+        let e = err(&format!("{header}\n{}\n", row.replacen("320.5", &long, 1)));
+        assert!(e.contains("(400 characters)") && e.len() < 300, "{e}");
+        assert_eq!(elide("abcdef", 6), "abcdef");
+        assert_eq!(elide("abcdefg", 6), "abc … (7 characters) … efg");
+    }
+
+    #[test]
+    fn positions_beyond_the_bound_are_refused() {
+        // 1e308 in x_m gave infinite or NaN metrics and a run.json that could not be read back.
+        let good = small().to_csv_string();
+        let header = good.lines().next().unwrap();
+        let row = good.lines().nth(1).unwrap();
+        for (from, to, col) in [(",1.5,", ",1e308,", "x_m"), (",3.25,", ",-1e16,", "y_m"), (",1,359.5", ",1.0000000000000002e15,359.5", "z_m")] {
+            let e = err(&format!("{header}\n{}\n", row.replacen(from, to, 1)));
+            assert!(e.contains(&format!("data.csv:2: column `{col}`")) && e.contains("is outside [-1e15, 1e15]"), "{e}");
+        }
+        for ok in ["1e15", "-1e15"] {
+            assert!(Dataset::parse_csv(&format!("{header}\n{}\n", row.replacen(",1.5,", &format!(",{ok},"), 1)), Path::new("d.csv"), &enc()).is_ok(), "{ok}");
+        }
     }
 
     #[test]
