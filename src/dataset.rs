@@ -248,7 +248,7 @@ fn header_diff(got: &[String], want: &[String]) -> String {
     let missing: Vec<&str> = want.iter().filter(|w| !got.contains(w)).map(|s| s.as_str()).collect();
     let extra: Vec<&str> = got.iter().filter(|g| !want.contains(g)).map(|s| s.as_str()).collect();
     let list = |v: &[&str]| {
-        let shown: Vec<&str> = v.iter().take(6).copied().collect();
+        let shown: Vec<std::borrow::Cow<'_, str>> = v.iter().take(6).map(|n| elide(n, MAX_SHOWN_CHARS)).collect();
         let more = if v.len() > 6 { format!(" and {} more", v.len() - 6) } else { String::new() };
         format!("{}{more}", shown.join(", "))
     };
@@ -265,7 +265,7 @@ fn header_diff(got: &[String], want: &[String]) -> String {
         if !dup.is_empty() {
             parts.push(format!("duplicated columns: {}", list(&dup)));
         } else {
-            parts.push(format!("columns out of order: position {} is `{}`, expected `{}`", i + 1, got[i], want[i]));
+            parts.push(format!("columns out of order: position {} is `{}`, expected `{}`", i + 1, elide(&got[i], MAX_SHOWN_CHARS), want[i]));
         }
     }
     parts.join("; ")
@@ -402,5 +402,9 @@ mod tests {
         let want: Vec<String> = ["a", "b", "c"].iter().map(|s| s.to_string()).collect();
         let got: Vec<String> = ["a", "b", "b", "c"].iter().map(|s| s.to_string()).collect();
         assert!(header_diff(&got, &want).contains("duplicated columns: b"));
+        // A quote in the header made one name of the rest of the file, all of it in the message.
+        let long: Vec<String> = ["a".to_string(), "b".repeat(10_000)].into();
+        let d = header_diff(&long, &want);
+        assert!(d.contains("(10000 characters)") && d.len() < 300, "{d}");
     }
 }
