@@ -15,7 +15,9 @@
 //! Each metric is summed plainly (the figures every valid run records). Only if
 //! that overflows f64 (values near ±1e308) is it recomputed on the values
 //! scaled by a power of two (`matrix::mul_pow2`, exact), so finite inputs give
-//! a finite MAE and RMSE unless the error itself exceeds f64.
+//! a finite MAE and RMSE unless the error itself exceeds f64. Likewise R² and
+//! RMSE are recomputed on scaled values when every value is below 2^-500,
+//! where plain squares underflow.
 
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -25,6 +27,16 @@ use crate::sim::geometry::wrap_deg_180;
 /// `e` such that every value of `y` and `pred` is below `2^e` in magnitude.
 fn common_pow2(y: &[f64], pred: &[f64]) -> i32 {
     pow2_above(y.iter().chain(pred).fold(0.0f64, |a, v| a.max(v.abs())))
+}
+
+/// Below `2^UNDERFLOW_POW2` every value's square is subnormal or zero, so the
+/// plain sums of squares lose their digits (a varying column of ±5e-324 gave
+/// SS_tot = 0 and an "undefined" R²).
+const UNDERFLOW_POW2: i32 = -500;
+
+/// Every value of `y` and `pred` is so small that plain squares underflow.
+fn squares_underflow(y: &[f64], pred: &[f64]) -> bool {
+    !y.is_empty() && common_pow2(y, pred) < UNDERFLOW_POW2
 }
 
 /// Mean absolute error.
@@ -42,7 +54,7 @@ pub fn mae(y: &[f64], pred: &[f64]) -> f64 {
 pub fn rmse(y: &[f64], pred: &[f64]) -> f64 {
     assert_eq!(y.len(), pred.len());
     let plain = (y.iter().zip(pred).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / y.len() as f64).sqrt();
-    if plain.is_finite() || y.is_empty() {
+    if (plain.is_finite() && !squares_underflow(y, pred)) || y.is_empty() {
         return plain;
     }
     let e = common_pow2(y, pred);
@@ -65,7 +77,7 @@ pub fn r2(y: &[f64], pred: &[f64]) -> f64 {
         return f64::NAN;
     }
     let (mut ss_res, mut ss_tot) = sums_of_squares(y, pred);
-    if !(ss_res.is_finite() && ss_tot.is_finite()) {
+    if !(ss_res.is_finite() && ss_tot.is_finite()) || squares_underflow(y, pred) {
         // The ratio does not depend on the scale.
         let e = common_pow2(y, pred);
         let (ys, ps): (Vec<f64>, Vec<f64>) = y.iter().zip(pred).map(|(a, b)| (mul_pow2(*a, -e), mul_pow2(*b, -e))).unzip();
@@ -199,6 +211,20 @@ mod tests {
         assert!((mae(&[1e308, 0.0], &[-1e308, 0.0]) / 1e308 - 1.0).abs() < 1e-12);
         assert!(r2(&[1e308, -1e308], &[-1e308, 1e308]).is_finite());
         assert!(r2(&[1e308, 1e308], &[1e308, 1e308]).is_nan(), "constant, even where the plain mean overflows");
+    }
+
+    #[test]
+    fn metrics_do_not_underflow_on_tiny_values() {
+        // ±5e-324 alternating: the squares underflow to 0, so SS_tot was 0 and R² "undefined".
+        let y = [5e-324, -5e-324, 5e-324, -5e-324];
+        let p = [0.0, 0.0, 0.0, 0.0];
+        assert!((r2(&y, &p) - 0.0).abs() < 1e-12, "{}", r2(&y, &p));
+        assert_eq!(rmse(&y, &p), 5e-324);
+        let y = [1e-200, 3e-200];
+        assert!((r2(&y, &[1e-200, 3e-200]) - 1.0).abs() < 1e-12);
+        assert!((rmse(&y, &[2e-200, 2e-200]) / 1e-200 - 1.0).abs() < 1e-12);
+        assert!(r2(&[5e-324, 5e-324], &[0.0, 0.0]).is_nan(), "constant stays undefined");
+        assert!(r2(&[0.0, 0.0], &[0.0, 0.0]).is_nan());
     }
 
     #[test]
