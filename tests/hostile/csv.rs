@@ -424,6 +424,11 @@ fn extreme_finite_values_are_refused_or_give_finite_metrics() {
     for value in EXTREMES {
         for (col_name, col) in [("feature m1_cx", 11usize), ("target x_m", 2)] {
             for every_row in [false, true] {
+                if every_row && col == 2 && value == "-0" {
+                    // ±0 in every row is a constant target: its R² is undefined by
+                    // design (issue 9 §2.2, tests/numerics.rs), not a fault.
+                    continue;
+                }
                 let text = String::from_utf8(base().to_vec()).unwrap();
                 let mut k = 0;
                 let lines: Vec<String> = text
@@ -435,8 +440,13 @@ fn extreme_finite_values_are_refused_or_give_finite_metrics() {
                         }
                         k += 1;
                         let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-                        // Alternate signs in "every row" so the column is not constant.
-                        f[col] = if every_row && k % 2 == 0 && !value.starts_with('-') { format!("-{value}") } else { value.to_string() };
+                        // Alternate signs in "every row" so the column is not constant
+                        // (a negative value alternates with its positive twin).
+                        f[col] = match value.strip_prefix('-') {
+                            _ if !(every_row && k % 2 == 0) => value.to_string(),
+                            Some(pos) => pos.to_string(),
+                            None => format!("-{value}"),
+                        };
                         f.join(",")
                     })
                     .collect();
