@@ -83,7 +83,6 @@ fn check(file: &str, outcome: &str, expect: &str) -> Result<&'static str, String
 }
 
 #[test]
-#[ignore = "fails on unclosed-quote-last-field.csv (the CSV error quotes the rest of the file) and target-1e308*.csv (run.json cannot hold the overflowing metrics); fix in progress on branch h6 — see the issue 9 note"]
 fn every_corpus_file_has_its_outcome() {
     let listed = manifest();
     let mut names: Vec<String> = listed.iter().map(|(f, _, _)| f.clone()).collect();

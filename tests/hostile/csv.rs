@@ -307,7 +307,6 @@ fn edited(edits: &[Edit]) -> Vec<u8> {
 }
 
 #[test]
-#[ignore = "fails on CR-only line endings (CSV errors all name line 1) and unclosed quotes (long messages); fix in progress on branch h6 — see the issue 9 note"]
 fn library_survives_mutated_datasets() {
     battery("csv library", CASES_LIBRARY, 0x0bad_c5f0_0d15_ea5e, prop::collection::vec(edit(), 1..4), |edits| {
         let bytes = edited(edits);
@@ -362,7 +361,6 @@ fn check_binary(bytes: &[u8]) -> Result<&'static str, String> {
 }
 
 #[test]
-#[ignore = "fails on CR-only line endings (CSV errors all name line 1); fix in progress on branch h6 — see the issue 9 note"]
 fn binary_agrees_with_the_library_on_mutated_datasets() {
     battery("csv binary", CASES_BINARY, 0x0005_eed0_fc5a, prop::collection::vec(edit(), 1..3), |edits| {
         let bytes = edited(edits);
@@ -419,7 +417,6 @@ fn neutral_spellings_read_as_the_same_dataset() {
 }
 
 #[test]
-#[ignore = "fails on 1e308 targets (metrics overflow; run.json stores null) and 1e308 features in every row (the scaler error names neither file nor column); fix in progress on branch h6 — see the issue 9 note"]
 fn extreme_finite_values_are_refused_or_give_finite_metrics() {
     // ±1e308, the largest double, subnormals and -0 in a feature or a target,
     // in one row or in every row: through the binary, a clean refusal naming
