@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
+use crate::check::elide;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
 
@@ -228,19 +229,6 @@ fn line_at(text: &str, byte: u64) -> u64 {
     // A `\r\n` counts once, at its `\r`.
     let ends = b[..end].iter().enumerate().filter(|&(i, &c)| c == b'\r' || (c == b'\n' && (i == 0 || b[i - 1] != b'\r'))).count();
     u64::try_from(ends).map_or(u64::MAX, |n| n.saturating_add(1))
-}
-
-/// `s` whole if it has at most `max` characters, else its first and last
-/// `max / 2` characters around a note of its length.
-pub fn elide(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
-    let n = s.chars().count();
-    if n <= max {
-        return s.into();
-    }
-    let keep = max / 2;
-    let head: String = s.chars().take(keep).collect();
-    let tail: String = s.chars().skip(n - keep).collect();
-    format!("{head} … ({n} characters) … {tail}").into()
 }
 
 /// A short description of how `got` differs from `want`.

@@ -97,8 +97,9 @@ const MAX_MESSAGE_CHARS: usize = 1000;
 /// Characters of a long source line shown on each side of the caret.
 const SNIPPET_CONTEXT_CHARS: usize = 60;
 
-/// `s` itself, or its start and end around `…` when it is over `max` characters.
-fn elide(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
+/// `s` itself, or its start and end around `…` when it is over `max` characters
+/// (shared by every message that may echo user input: config and dataset errors).
+pub fn elide(s: &str, max: usize) -> std::borrow::Cow<'_, str> {
     let n = s.chars().count();
     if n <= max {
         return s.into();

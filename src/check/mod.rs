@@ -12,7 +12,7 @@
 
 mod error;
 
-pub use error::{render_snippet, ConfigError, ConfigErrorData, ConfigErrorKind, Pos};
+pub use error::{elide, render_snippet, ConfigError, ConfigErrorData, ConfigErrorKind, Pos};
 
 use std::fmt::Display;
 use std::path::Path;
