@@ -15,7 +15,8 @@
 //!    corner is within 3 px of the image border dropped;
 //! 5. candidates nested in each other ordered innermost first, and a candidate
 //!    containing an identified marker skipped;
-//! 6. perspective removal to 4 px per cell (nearest neighbour), Otsu threshold
+//! 6. perspective removal to 4 px per cell (nearest neighbour, evaluated as OpenCV
+//!    4.11+ does: [`warp_marker`]), Otsu threshold
 //!    unless the standard deviation is below 5, the white ratio of each cell, the
 //!    border ring checked (at most 35 % of 6 × 6 = 12 erroneous border cells), and
 //!    the 6 × 6 inner cells matched against the dictionary over 4 rotations with up
@@ -44,17 +45,16 @@
 //!
 //! Backed by `imageproc`: contour following (`contours::find_contours`, Suzuki–Abe like OpenCV's
 //! `findContours`), Douglas–Peucker (`geometry::approximate_polygon_dp`, run on the
-//! two halves of a closed contour split where OpenCV's `approxPolyDP` splits it),
-//! the perspective warp (`geometric_transformations::warp_into` with a
-//! `Projection::from_control_points`) and Otsu's level (`contrast::otsu_level`).
-//! The adaptive threshold is written here (see [`thresholds_inv`] for why), as is
-//! the bookkeeping between the steps, after OpenCV's documented behaviour (no
-//! OpenCV code is copied).
+//! two halves of a closed contour split where OpenCV's `approxPolyDP` splits it)
+//! and Otsu's level (`contrast::otsu_level`). The adaptive threshold is written here
+//! (see [`thresholds_inv`] for why), as is the perspective removal (see
+//! [`warp_marker`]: imageproc's homography was off by pixels for small markers) and
+//! the bookkeeping between the steps, after OpenCV's documented and observed
+//! behaviour (no OpenCV code is copied).
 
 use image::{GrayImage, Luma};
 use imageproc::contours::find_contours;
 use imageproc::contrast::otsu_level;
-use imageproc::geometric_transformations::{warp_into, Border, Interpolation, Projection};
 use imageproc::geometry::approximate_polygon_dp;
 use imageproc::point::Point;
 
@@ -432,17 +432,11 @@ impl Detector {
         let p = &self.params;
         let cells = self.dictionary.marker_size + 2 * p.marker_border_bits;
         let cell_px = p.perspective_remove_pixel_per_cell.max(1) as usize;
-        let size = (cells * cell_px) as f32;
-        let from = corners.map(|c| (c[0] as f32, c[1] as f32));
-        let to = [(0.0, 0.0), (size - 1.0, 0.0), (size - 1.0, size - 1.0), (0.0, size - 1.0)];
-        let proj = Projection::from_control_points(from, to)?;
-        let mut warped = GrayImage::new(size as u32, size as u32);
-        warp_into(gray, proj, Interpolation::Nearest, Border::Constant(Luma([0u8])), &mut warped);
-
+        let s = cells * cell_px;
+        let warped = warp_marker(gray, corners, s)?;
         let total = cells * cells;
         // Uniform patch: all white or all black, by its mean (OpenCV skips Otsu there).
         let half = cell_px / 2;
-        let s = cells * cell_px;
         let (mut sum, mut sum2, mut cnt) = (0.0f64, 0.0f64, 0.0f64);
         for y in half..s - half {
             for x in half..s - half {
@@ -477,6 +471,82 @@ impl Detector {
         }
         Some(ratios)
     }
+}
+
+/// The homography taking the unit square's corners (0, 0), (1, 0), (1, 1), (0, 1) to
+/// the quadrilateral `q` (in that order), row-major with the last entry 1: a point
+/// (s, t) maps to ((h0 s + h1 t + h2) / w, (h3 s + h4 t + h5) / w), w = h6 s + h7 t + 1.
+/// Closed form (the projective square-to-quad mapping), in f64. `None` for a
+/// degenerate quadrilateral (three corners on a line).
+pub(super) fn square_to_quad(q: &[[f64; 2]; 4]) -> Option<[f64; 9]> {
+    let [[x0, y0], [x1, y1], [x2, y2], [x3, y3]] = *q;
+    // How far the quadrilateral is from a parallelogram.
+    let (sx, sy) = (x0 - x1 + x2 - x3, y0 - y1 + y2 - y3);
+    let (dx1, dy1, dx2, dy2) = (x1 - x2, y1 - y2, x3 - x2, y3 - y2);
+    let den = dx1 * dy2 - dx2 * dy1;
+    if den == 0.0 || !den.is_finite() {
+        return None;
+    }
+    let g = (sx * dy2 - dx2 * sy) / den;
+    let h = (dx1 * sy - sx * dy1) / den;
+    Some([x1 - x0 + g * x1, x3 - x0 + h * x3, x0, y1 - y0 + g * y1, y3 - y0 + h * y3, y0, g, h, 1.0])
+}
+
+/// The perspective-free `size`×`size` image of the quadrilateral `corners`
+/// (clockwise from the one that lands at (0, 0)): pixel (u, v) takes the grey
+/// value of the source pixel nearest to the preimage of (u, v) under the
+/// homography that sends the corners to (0, 0), (size − 1, 0), (size − 1, size − 1),
+/// (0, size − 1); black where that preimage is outside the image. `None` for a
+/// degenerate quadrilateral.
+///
+/// This is `warpPerspective(INTER_NEAREST, BORDER_CONSTANT 0)` after
+/// `getPerspectiveTransform` as OpenCV 4.11+ / 5.x evaluate it, reproduced from its
+/// observed behaviour: the inverse map (scaled as the inverse of a matrix whose last
+/// entry is 1) in single precision, each row's constant terms `y·m₁ + m₂` rounded
+/// to f32, the x term fused (one rounding), an f32 division and rounding half to
+/// even. On 3,000 random quadrilaterals over a photograph it gives OpenCV 5.1's
+/// pixels except about 1 in 10⁵, near rounding ties, where OpenCV's own 8 × 8 solve
+/// for the matrix has lost digits.
+///
+/// The matrix itself is computed here in f64 in closed form. (imageproc 0.27's
+/// `Projection::from_control_points`, used before, returns a matrix off by several
+/// pixels for some small quadrilaterals far from the origin — a marker of ~24 px at
+/// (464, 141) mapped its corners up to 9 px away — so whether a marker was read
+/// depended on where it sat in the image.)
+fn warp_marker(gray: &GrayImage, corners: &[[f64; 2]; 4], size: usize) -> Option<GrayImage> {
+    let h = square_to_quad(corners)?;
+    let n = size.saturating_sub(1).max(1) as f64;
+    // From warped pixels to the unit square: divide the s and t columns by n.
+    let m = [h[0] / n, h[1] / n, h[2], h[3] / n, h[4] / n, h[5], h[6] / n, h[7] / n, h[8]];
+    // OpenCV inverts the forward matrix normalised to a last entry of 1: that inverse
+    // is this one times m₀m₄ − m₁m₃ over its determinant.
+    let det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) + m[2] * (m[3] * m[7] - m[4] * m[6]);
+    let k = (m[0] * m[4] - m[1] * m[3]) / det;
+    if !k.is_finite() || k == 0.0 {
+        return None;
+    }
+    let m: [f32; 9] = m.map(|v| (v * k) as f32);
+    if m.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let (w, hgt) = (gray.width() as i64, gray.height() as i64);
+    let src = gray.as_raw();
+    let fused = |a: f32, x: f32, c: f32| (a as f64 * x as f64 + c as f64) as f32;
+    let mut out = vec![0u8; size * size];
+    for (v, row) in out.chunks_exact_mut(size).enumerate() {
+        let y = v as f32;
+        let (rx, ry, rw) = (y * m[1] + m[2], y * m[4] + m[5], y * m[7] + m[8]);
+        for (u, o) in row.iter_mut().enumerate() {
+            let x = u as f32;
+            let (sx, sy, sw) = (fused(m[0], x, rx), fused(m[3], x, ry), fused(m[6], x, rw));
+            let (px, py) = ((sx / sw).round_ties_even(), (sy / sw).round_ties_even());
+            // NaN and out-of-range preimages fall outside: black, as OpenCV's border.
+            if px >= 0.0 && py >= 0.0 && (px as i64) < w && (py as i64) < hgt {
+                *o = src[py as usize * w as usize + px as usize];
+            }
+        }
+    }
+    GrayImage::from_raw(size as u32, size as u32, out)
 }
 
 /// Grey from colour with OpenCV's `cvtColor(RGB2GRAY)` weights (ITU-R BT.601:
@@ -773,6 +843,62 @@ mod tests {
         assert!(average_distance(&c, &shifted) < 1e-12, "cyclic shifts are the same square");
         assert!((perimeter(&c) - 40.0).abs() < 1e-12);
         assert!(inside_or_on(&c, &[5.0, 5.0]) && inside_or_on(&c, &[10.0, 3.0]) && !inside_or_on(&c, &[11.0, 5.0]));
+    }
+
+    /// Quadrilaterals of 12–60 px anywhere in a 640 × 480 image, convex, clockwise.
+    fn random_quads(n: usize) -> Vec<[[f64; 2]; 4]> {
+        let mut rng = crate::rng::SeedTree::new(17).stream("quads");
+        let mut u = |lo: f64, hi: f64| crate::rng::uniform(&mut rng, lo, hi);
+        (0..n)
+            .map(|_| {
+                let (cx, cy, side, turn) = (u(60.0, 580.0), u(60.0, 420.0), u(12.0, 60.0), u(0.0, std::f64::consts::TAU));
+                let mut q = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]].map(|[a, b]| {
+                    let (x, y) = (a * side + u(-0.1, 0.1) * side, b * side + u(-0.1, 0.1) * side);
+                    [(cx + x * turn.cos() - y * turn.sin()).round(), (cy + x * turn.sin() + y * turn.cos()).round()]
+                });
+                reorder_clockwise(&mut q);
+                q
+            })
+            .collect()
+    }
+
+    #[test]
+    fn square_to_quad_sends_the_unit_square_to_the_quadrilateral() {
+        for q in random_quads(500) {
+            let h = square_to_quad(&q).expect("a convex quadrilateral");
+            for (k, (s, t)) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].into_iter().enumerate() {
+                let w = h[6] * s + h[7] * t + h[8];
+                let (x, y) = ((h[0] * s + h[1] * t + h[2]) / w, (h[3] * s + h[4] * t + h[5]) / w);
+                assert!((x - q[k][0]).abs() < 1e-9 && (y - q[k][1]).abs() < 1e-9, "{q:?} corner {k}: ({x}, {y})");
+            }
+        }
+        assert!(square_to_quad(&[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [5.0, 0.0]]).is_none(), "collinear corners");
+        assert!(square_to_quad(&[[0.0, 0.0], [f64::NAN, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none(), "NaN corner");
+    }
+
+    #[test]
+    fn marker_image_corners_sample_the_candidates_corner_pixels() {
+        // The first quadrilateral is a real candidate (a ~3 px per cell marker in
+        // m_contrib_calib_img_00.jpg) whose corners imageproc's
+        // Projection::from_control_points mapped up to 9 px away: id 4 was lost there
+        // and found when the photo was shifted by one pixel.
+        let mut quads = vec![[[464.0, 141.0], [488.0, 149.0], [481.0, 168.0], [457.0, 159.0]]];
+        quads.extend(random_quads(300));
+        for q in quads {
+            let mut img = GrayImage::new(640, 480);
+            for c in &q {
+                img.put_pixel(c[0] as u32, c[1] as u32, Luma([255]));
+            }
+            let warped = warp_marker(&img, &q, 32).expect("a convex quadrilateral");
+            for (k, (u, v)) in [(0, 0), (31, 0), (31, 31), (0, 31)].into_iter().enumerate() {
+                assert_eq!(warped.get_pixel(u, v)[0], 255, "{q:?}: corner {k} not sampled at ({u}, {v})");
+            }
+        }
+        // Outside the image: black, as OpenCV's constant border.
+        let white = GrayImage::from_pixel(20, 20, Luma([255]));
+        let w = warp_marker(&white, &[[-40.0, -40.0], [-8.0, -40.0], [-8.0, -8.0], [-40.0, -8.0]], 32).expect("a square");
+        assert!(w.pixels().all(|p| p[0] == 0));
+        assert!(warp_marker(&white, &[[0.0, 0.0], [5.0, 5.0], [10.0, 10.0], [15.0, 15.0]], 32).is_none());
     }
 
     #[test]

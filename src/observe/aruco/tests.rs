@@ -1,7 +1,10 @@
 //! Acceptance tests of the image chain: the dictionary read back from flat
 //! renders, the renderer + detector on default-flight frames (recall, wrong ids,
 //! corner error), graceful degradation under noise and blur, no false detections
-//! on marker-free frames, and OpenCV-made fixture images (`tests/fixtures/aruco/`).
+//! on marker-free frames, OpenCV-made fixture images (`tests/fixtures/aruco/`),
+//! small markers found wherever they sit on the pixel grid (shifts, crops), and the
+//! real photographs beside the repository (`../shared/real-photos/aruco/`, skipped
+//! when absent; read in place, never copied into the project).
 //!
 //! Ignored by default (measurements, run in release with `-- --ignored --nocapture`):
 //! `measure_default_flights` prints the full figures on ≥ 1,000 frames
@@ -12,6 +15,7 @@
 use image::{GrayImage, Luma};
 use rayon::prelude::*;
 
+use super::detect::square_to_quad;
 use super::score::Score;
 use super::{Detector, DetectorParams, Dictionary};
 use crate::config::{CameraConfig, FlightConfig, WorldConfig};
@@ -22,6 +26,21 @@ use crate::sim::flight::simulate_flight;
 use crate::sim::geometry::Pose;
 use crate::sim::{Camera, Warehouse};
 
+/// The grey level (0 black … 1 white) of marker `code` at (`s`, `t`), in cells from
+/// the black square's top-left corner; `None` outside the black square.
+fn cell_value(dict: &Dictionary, code: u64, s: f64, t: f64) -> Option<f64> {
+    let n = dict.marker_size as i64 + 2;
+    let (cs, ct) = (s.floor() as i64, t.floor() as i64);
+    if cs < 0 || ct < 0 || cs >= n || ct >= n {
+        return None;
+    }
+    if cs == 0 || ct == 0 || cs == n - 1 || ct == n - 1 {
+        return Some(0.0);
+    }
+    let m = dict.marker_size as i64;
+    Some((code >> ((ct - 1) * m + cs - 1) & 1) as f64)
+}
+
 /// A marker drawn axis-aligned: `cell` px per cell, a white quiet zone of one cell,
 /// turned anticlockwise `rot` times; the black square's top-left at (`off`, `off`)
 /// in continuous coordinates (pixel p spans p − ½ … p + ½), with exact area coverage.
@@ -29,26 +48,52 @@ fn flat_marker(dict: &Dictionary, id: usize, rot: usize, cell: f64, off: f64) ->
     let n = dict.marker_size + 2;
     let size = ((n as f64 + 2.0) * cell + 2.0 * off).ceil() as u32;
     let code = dict.code(id, rot).expect("known id");
-    let value = |s: f64, t: f64| -> f64 {
-        // (s, t) in cells from the black square's top-left.
-        let (cs, ct) = (s.floor() as i64, t.floor() as i64);
-        let n = n as i64;
-        if cs < 0 || ct < 0 || cs >= n || ct >= n {
-            return 1.0;
-        }
-        if cs == 0 || ct == 0 || cs == n - 1 || ct == n - 1 {
-            return 0.0;
-        }
-        let m = dict.marker_size as i64;
-        (code >> ((ct - 1) * m + cs - 1) & 1) as f64
-    };
     GrayImage::from_fn(size, size, |x, y| {
         let mut acc = 0.0;
         for j in 0..4 {
             for i in 0..4 {
                 let u = x as f64 - 0.5 + (i as f64 + 0.5) / 4.0;
                 let v = y as f64 - 0.5 + (j as f64 + 0.5) / 4.0;
-                acc += value((u - off) / cell, (v - off) / cell);
+                acc += cell_value(dict, code, (u - off) / cell, (v - off) / cell).unwrap_or(1.0);
+            }
+        }
+        Luma([(25.0 + 205.0 * acc / 16.0).round() as u8])
+    })
+}
+
+/// The inverse of a 3 × 3 matrix (row-major), by its adjugate.
+fn inverse3(m: &[f64; 9]) -> [f64; 9] {
+    let c = [
+        m[4] * m[8] - m[5] * m[7],
+        m[2] * m[7] - m[1] * m[8],
+        m[1] * m[5] - m[2] * m[4],
+        m[5] * m[6] - m[3] * m[8],
+        m[0] * m[8] - m[2] * m[6],
+        m[2] * m[3] - m[0] * m[5],
+        m[3] * m[7] - m[4] * m[6],
+        m[1] * m[6] - m[0] * m[7],
+        m[0] * m[4] - m[1] * m[3],
+    ];
+    let det = m[0] * c[0] + m[1] * c[3] + m[2] * c[6];
+    c.map(|v| v / det)
+}
+
+/// A marker seen in perspective, as a camera would: `quad` holds the black square's
+/// outer corners (the printed top-left first, clockwise) in continuous coordinates,
+/// with a one-cell white quiet zone, on a grey gradient; 4 × 4 samples per pixel.
+fn quad_marker(dict: &Dictionary, id: usize, quad: &[[f64; 2]; 4], w: u32, h: u32) -> GrayImage {
+    let n = (dict.marker_size + 2) as f64;
+    let code = dict.code(id, 0).expect("known id");
+    let m = inverse3(&square_to_quad(quad).expect("a convex quadrilateral"));
+    GrayImage::from_fn(w, h, |x, y| {
+        let mut acc = 0.0;
+        for j in 0..4 {
+            for i in 0..4 {
+                let (px, py) = (x as f64 - 0.5 + (i as f64 + 0.5) / 4.0, y as f64 - 0.5 + (j as f64 + 0.5) / 4.0);
+                let d = m[6] * px + m[7] * py + m[8];
+                let (s, t) = (n * (m[0] * px + m[1] * py + m[2]) / d, n * (m[3] * px + m[4] * py + m[5]) / d);
+                let quiet = (-1.0..n + 1.0).contains(&s) && (-1.0..n + 1.0).contains(&t);
+                acc += cell_value(dict, code, s, t).unwrap_or(if quiet { 1.0 } else { 0.45 + 0.3 * px / w as f64 });
             }
         }
         Luma([(25.0 + 205.0 * acc / 16.0).round() as u8])
@@ -82,6 +127,149 @@ fn all_250_markers_at_four_rotations_decode_with_the_right_corner_first() {
         })
         .collect();
     assert!(bad.is_empty(), "{} failures, e.g. {:?}", bad.len(), &bad[..bad.len().min(3)]);
+}
+
+/// Shifting an image by 0–3 px, or cropping it around the marker, must not lose a
+/// small marker (≈ 3 px per cell) that is found in the other positions, nor show a
+/// wrong id: OpenCV's detector has this property. Ours lacked it while the
+/// perspective removal used imageproc's homography, which is off by pixels for some
+/// small quadrilaterals (see `detect::warp_marker`). Seeded cases: 2.75–3.4 px per
+/// cell, any turn, mild perspective, anywhere in a 400 × 300 image.
+#[test]
+fn small_markers_are_found_wherever_they_sit_on_the_pixel_grid() {
+    let dict = Dictionary::dict_6x6_250();
+    let det = Detector::default();
+    let cases: usize = std::env::var("VFM_SHIFT_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(48);
+    let (w, h) = (400u32, 300u32);
+    let outcome: Vec<Result<bool, String>> = (0..cases)
+        .into_par_iter()
+        .map(|k| {
+            let mut rng = SeedTree::new(2024).stream(&format!("shift/{k}"));
+            let mut u = |lo: f64, hi: f64| crate::rng::uniform(&mut rng, lo, hi);
+            let id = (u(0.0, 250.0) as usize).min(249);
+            let (side, turn) = (u(22.0, 27.0), u(0.0, std::f64::consts::TAU));
+            let (cx, cy) = (u(40.0, w as f64 - 40.0), u(40.0, h as f64 - 40.0));
+            let quad = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]].map(|[a, b]| {
+                let (x, y) = ((a + u(-0.06, 0.06)) * side, (b + u(-0.06, 0.06)) * side);
+                [cx + x * turn.cos() - y * turn.sin(), cy + x * turn.sin() + y * turn.cos()]
+            });
+            let img = quad_marker(dict, id, &quad, w, h);
+            let mut variants = Vec::new();
+            for dy in 0..4 {
+                for dx in 0..4 {
+                    variants.push((format!("shift ({dx}, {dy})"), image::imageops::crop_imm(&img, dx, dy, w - dx, h - dy).to_image()));
+                }
+            }
+            let lo = quad.iter().fold([f64::INFINITY; 2], |a, c| [a[0].min(c[0]), a[1].min(c[1])]);
+            let hi = quad.iter().fold([f64::NEG_INFINITY; 2], |a, c| [a[0].max(c[0]), a[1].max(c[1])]);
+            for margin in [1.0, 2.0] {
+                for off in 0..4 {
+                    let x0 = ((lo[0] - margin * side).floor().max(0.0) as u32 + off).min(w - 1);
+                    let y0 = ((lo[1] - margin * side).floor().max(0.0) as u32 + off).min(h - 1);
+                    let x1 = ((hi[0] + margin * side).ceil() as u32).clamp(x0 + 1, w);
+                    let y1 = ((hi[1] + margin * side).ceil() as u32).clamp(y0 + 1, h);
+                    variants.push((format!("crop ×{margin} +{off}"), image::imageops::crop_imm(&img, x0, y0, x1 - x0, y1 - y0).to_image()));
+                }
+            }
+            let mut found = Vec::new();
+            for (name, v) in &variants {
+                let d = det.detect(v);
+                if let Some(bad) = d.iter().find(|d| d.id != id) {
+                    return Err(format!("case {k} (id {id}, {quad:?}), {name}: wrong id {}", bad.id));
+                }
+                found.push((name.as_str(), !d.is_empty()));
+            }
+            let lost: Vec<&str> = found.iter().filter(|f| !f.1).map(|f| f.0).collect();
+            match lost.len() {
+                0 => Ok(true),
+                n if n == found.len() => Ok(false),
+                _ => Err(format!("case {k} (id {id}, {side:.1} px, {quad:?}): lost in {lost:?}")),
+            }
+        })
+        .collect();
+    let errors: Vec<&String> = outcome.iter().filter_map(|r| r.as_ref().err()).collect();
+    assert!(errors.is_empty(), "{} of {cases} cases depend on the position: {errors:#?}", errors.len());
+    let everywhere = outcome.iter().filter(|r| matches!(r, Ok(true))).count();
+    assert!(everywhere * 10 >= cases * 9, "most ≈ 3 px/cell markers are found: {everywhere} of {cases}");
+}
+
+/// The real photographs in `../shared/real-photos/aruco/` (beside the repository;
+/// see its SOURCES.md; never copied into it): the ids OpenCV finds, no marker in the
+/// photos without DICT_6X6_250 markers, the same ids when a photo is shifted by
+/// 0–3 px in x and y, and each marker still found in crops around it. Passes with a
+/// note when the folder is missing.
+#[test]
+fn real_photos_give_opencvs_ids_wherever_they_sit_on_the_pixel_grid() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/real-photos/aruco");
+    let Ok(manifest) = std::fs::read_to_string(root.join("manifest.json")) else {
+        eprintln!("skipped: {} not found", root.display());
+        return;
+    };
+    // OpenCV 5.1.0's ids (ArucoDetector, DICT_6X6_250, default parameters), by
+    // scripts/aruco_shift_compare.py; the other photos hold no DICT_6X6_250 marker.
+    let board: &[usize] = &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16];
+    let opencv: &[(&str, &[usize])] = &[
+        ("m_contrib_calib_img_00.jpg", board),
+        ("m_contrib_calib_img_02.jpg", board),
+        ("m_contrib_calib_img_03.jpg", board),
+        ("m_opencv_choriginal.jpg", board),
+        ("m_opencv_chocclusion_original.jpg", &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 15]),
+        ("m_opencv_singlemarkersoriginal.jpg", &[23, 40, 62, 98, 124, 203]),
+    ];
+    let manifest: serde_json::Value = serde_json::from_str(&manifest).expect("manifest.json is JSON");
+    let images = manifest["images"].as_array().expect("manifest.json lists images");
+    let det = Detector::default();
+    let mut checked = 0;
+    for entry in images {
+        let (file, kind) = (entry["file"].as_str().expect("file"), entry["kind"].as_str().expect("kind"));
+        let want: Vec<usize> = match opencv.iter().find(|o| o.0 == file) {
+            Some(o) => o.1.to_vec(),
+            None => {
+                assert_ne!(kind, "markers", "{file}: a photo with markers this test does not know");
+                Vec::new()
+            }
+        };
+        let gray = match image::open(root.join("images").join(file)).expect("a readable photo") {
+            image::DynamicImage::ImageLuma8(g) => g,
+            other => super::to_gray(&other.to_rgb8()),
+        };
+        let (w, h) = gray.dimensions();
+        let found = det.detect(&gray);
+        let ids: Vec<usize> = found.iter().map(|d| d.id).collect();
+        assert_eq!(ids, want, "{file}: ids differ from OpenCV's");
+        // Every shift of the photos with markers; two of the others (none of the 16 Mpx
+        // one, to keep the test short); crops around each marker.
+        let shifts: Vec<(u32, u32)> = match (want.is_empty(), w.max(h) <= 1280) {
+            (false, _) => (0..16).map(|k| (k % 4, k / 4)).filter(|&s| s != (0, 0)).collect(),
+            (true, true) => vec![(1, 1), (3, 2)],
+            (true, false) => Vec::new(),
+        };
+        let mut variants: Vec<(String, u32, u32, u32, u32, Vec<usize>)> =
+            shifts.into_iter().map(|(dx, dy)| (format!("shift ({dx}, {dy})"), dx, dy, w - dx, h - dy, want.clone())).collect();
+        for d in &found {
+            let lo = d.corners.iter().fold([f64::INFINITY; 2], |a, c| [a[0].min(c[0]), a[1].min(c[1])]);
+            let hi = d.corners.iter().fold([f64::NEG_INFINITY; 2], |a, c| [a[0].max(c[0]), a[1].max(c[1])]);
+            let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+            for margin in [1.0, 2.0] {
+                let x0 = (lo[0] - margin * side).max(0.0) as u32;
+                let y0 = (lo[1] - margin * side).max(0.0) as u32;
+                let x1 = ((hi[0] + margin * side).ceil() as u32).min(w);
+                let y1 = ((hi[1] + margin * side).ceil() as u32).min(h);
+                variants.push((format!("crop around id {} ×{margin}", d.id), x0, y0, x1 - x0, y1 - y0, vec![d.id]));
+            }
+        }
+        let bad: Vec<String> = variants
+            .par_iter()
+            .filter_map(|(name, x, y, cw, ch, need)| {
+                let ids: Vec<usize> = det.detect(&image::imageops::crop_imm(&gray, *x, *y, *cw, *ch).to_image()).iter().map(|d| d.id).collect();
+                let ok = if name.starts_with("shift") { &ids == need } else { ids.contains(&need[0]) };
+                (!ok).then(|| format!("{name}: {ids:?}"))
+            })
+            .collect();
+        assert!(bad.is_empty(), "{file}: {bad:?}");
+        checked += 1;
+    }
+    assert!(checked >= 16, "{checked} photos");
 }
 
 struct Sample {
