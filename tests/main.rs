@@ -3,6 +3,7 @@
 
 mod cli;
 mod determinism;
+mod images;
 mod malformed;
 mod parity;
 mod report;

@@ -19,6 +19,8 @@ pub mod refine;
 pub mod score;
 
 #[cfg(test)]
+mod hostile;
+#[cfg(test)]
 mod tests;
 
 pub use detect::{to_gray, CornerRefinement, Detector, DetectorParams};

@@ -44,7 +44,7 @@ fn cell_value(dict: &Dictionary, code: u64, s: f64, t: f64) -> Option<f64> {
 /// A marker drawn axis-aligned: `cell` px per cell, a white quiet zone of one cell,
 /// turned anticlockwise `rot` times; the black square's top-left at (`off`, `off`)
 /// in continuous coordinates (pixel p spans p − ½ … p + ½), with exact area coverage.
-fn flat_marker(dict: &Dictionary, id: usize, rot: usize, cell: f64, off: f64) -> GrayImage {
+pub(super) fn flat_marker(dict: &Dictionary, id: usize, rot: usize, cell: f64, off: f64) -> GrayImage {
     let n = dict.marker_size + 2;
     let size = ((n as f64 + 2.0) * cell + 2.0 * off).ceil() as u32;
     let code = dict.code(id, rot).expect("known id");
