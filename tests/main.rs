@@ -6,6 +6,7 @@ mod bounded_memory;
 mod cli;
 mod determinism;
 mod hostile;
+mod images;
 mod malformed;
 mod numerics;
 mod parity;

@@ -19,6 +19,8 @@ pub mod refine;
 pub mod score;
 
 #[cfg(test)]
+mod hostile;
+#[cfg(test)]
 mod tests;
 
 pub use detect::{perimeter, to_gray, CornerRefinement, Detector, DetectorParams};
