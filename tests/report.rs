@@ -100,6 +100,10 @@ fn report_finishes_on_empty_and_huge_predictions() {
     let run = smoke_run(tmp.path());
     let preds = std::fs::read_to_string(run.join("predictions.csv")).unwrap();
     let header = preds.lines().next().unwrap().to_string();
+    // Columns by header name: `x_true` and the x column's first model, which follows it.
+    let csv = Csv::parse(&preds);
+    let (truth, first_model) = (csv.col("x_true"), csv.col("x_true") + 1);
+    assert!(csv.header[first_model].starts_with("x_"), "{:?}", csv.header);
     // Rows 1 and 2 of the x column's first model become ±1e308 (their sum overflows to inf).
     let huge: String = preds
         .lines()
@@ -107,9 +111,9 @@ fn report_finishes_on_empty_and_huge_predictions() {
         .map(|(i, l)| {
             let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
             match i {
-                1 => f[4] = "1e308".into(),
-                2 => f[4] = "-1e308".into(),
-                3 => f[3] = "inf".into(),
+                1 => f[first_model] = "1e308".into(),
+                2 => f[first_model] = "-1e308".into(),
+                3 => f[truth] = "inf".into(),
                 _ => {}
             }
             f.join(",") + "\n"

@@ -18,6 +18,14 @@ use super::aruco::{self, Detector, DetectorParams};
 use super::render::{RenderOptions, Renderer, SensorNoise};
 use super::Detection;
 
+/// The renderer's options for a camera section: its sensor blur and noise, the
+/// rest at [`RenderOptions::default`]. The one mapping from configuration to
+/// rendering, used by the observer and by `vfmbench render`, so the frames a
+/// user inspects are the frames the detector sees.
+pub fn render_options(cfg: &CameraConfig) -> RenderOptions {
+    RenderOptions { sensor: SensorNoise { blur_sigma_px: cfg.blur_sigma_px, noise_sigma: cfg.sensor_noise_grey }, ..RenderOptions::default() }
+}
+
 /// Renders and detects.
 pub struct RenderedObserver {
     renderer: Renderer,
@@ -28,7 +36,7 @@ pub struct RenderedObserver {
 impl RenderedObserver {
     pub fn new(world: &Warehouse, cfg: &CameraConfig) -> Self {
         let camera = Camera::new(cfg);
-        let opts = RenderOptions { sensor: SensorNoise { blur_sigma_px: cfg.blur_sigma_px, noise_sigma: cfg.sensor_noise_grey }, ..RenderOptions::default() };
+        let opts = render_options(cfg);
         let params = DetectorParams {
             corner_refinement: match cfg.corner_refinement {
                 CornerRefinement::None => aruco::CornerRefinement::None,

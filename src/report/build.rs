@@ -148,7 +148,7 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
     }
     let mut md = report_md(&rec, &cmp, &table6()?, &figures);
     if let Some((o, name)) = &other {
-        md.push_str(&super::markdown::baseline_section(&rec, o, name));
+        md.push_str(&super::versus::baseline_section(&rec, o, name));
     }
     files.push(("report.md".into(), md.into_bytes()));
     files.push(("report.csv".into(), report_csv(&cmp).into_bytes()));

@@ -9,7 +9,7 @@ use crate::eval::RunRecord;
 use super::compare::{table6_row, CellCheck, Comparison};
 use super::paper::Table6Row;
 
-fn f(v: f64, d: usize) -> String {
+pub(super) fn f(v: f64, d: usize) -> String {
     if v.is_finite() {
         format!("{v:.d$}")
     } else {
@@ -18,7 +18,7 @@ fn f(v: f64, d: usize) -> String {
 }
 
 /// An R² to `d` decimals, or "undefined".
-fn r2f(v: f64, d: usize) -> String {
+pub(super) fn r2f(v: f64, d: usize) -> String {
     if v.is_nan() {
         "undefined".into()
     } else {
@@ -27,7 +27,7 @@ fn r2f(v: f64, d: usize) -> String {
 }
 
 /// A ΔR² with its sign, or "–" when either side is undefined.
-fn delta(v: f64) -> String {
+pub(super) fn delta(v: f64) -> String {
     if v.is_finite() {
         format!("{v:+.4}")
     } else {
@@ -91,41 +91,6 @@ fn unit(target: &str) -> &'static str {
     } else {
         "m"
     }
-}
-
-/// The same targets and models in another run (e.g. projected vs rendered observation).
-pub fn baseline_section(rec: &RunRecord, other: &RunRecord, other_dir: &str) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "## This run beside `{}` ({other_dir})\n", other.name);
-    let obs = |r: &RunRecord| r.config.pointer("/source/simulate/camera/observation").and_then(|v| v.as_str()).unwrap_or("dataset").to_string();
-    let _ = writeln!(
-        s,
-        "Observation: this run `{}`, the other `{}`. Datasets: {} vs {} rows, SHA-256 `{}` vs `{}`.\n",
-        obs(rec),
-        obs(other),
-        rec.dataset.rows,
-        other.dataset.rows,
-        &rec.dataset.sha256[..12.min(rec.dataset.sha256.len())],
-        &other.dataset.sha256[..12.min(other.dataset.sha256.len())]
-    );
-    let _ = writeln!(s, "| target | model | R² here | R² there | ΔR² | MAE here | MAE there |");
-    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|");
-    for r in &rec.results {
-        let Some(o) = other.results.iter().find(|o| o.target == r.target && o.model == r.model) else { continue };
-        let _ = writeln!(
-            s,
-            "| {} | `{}` | {} | {} | {} | {} | {} |",
-            r.target,
-            r.model,
-            r2f(r.holdout.r2, 4),
-            r2f(o.holdout.r2, 4),
-            delta(r.holdout.r2 - o.holdout.r2),
-            f(r.holdout.mae, 3),
-            f(o.holdout.mae, 3)
-        );
-    }
-    s.push('\n');
-    s
 }
 
 /// `report.md`.

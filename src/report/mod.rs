@@ -13,7 +13,6 @@ pub mod files;
 pub mod markdown;
 pub mod paper;
 pub mod plots;
+pub mod versus;
 
-/// Transitional: `cli.rs` still names it here; new code uses `crate::io`.
-pub use crate::io::write_dir_atomic;
 pub use files::{metrics_csv, predictions_csv, read_record, write_run, METRICS_COLUMNS};

@@ -25,6 +25,13 @@
 //! Seeds: the world from stream `sim/world`, flight `i` from `sim/flight/{i}`,
 //! its observation noise from `sim/observe/{i}`, its compass from `sim/compass/{i}`.
 //! Flights run in parallel; the result does not depend on the thread count.
+//!
+//! Beside it: [`source`] gives an experiment its dataset whichever its source
+//! (simulated here, or a CSV), and [`frames`] renders the experiment's frames
+//! for inspection (`vfmbench render`).
+
+pub mod frames;
+pub mod source;
 
 use rayon::prelude::*;
 

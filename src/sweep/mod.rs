@@ -27,7 +27,10 @@
 //! The name follows the experiments' rule (it names `results/<name>/`), and so do
 //! the settings' names `<name>-<index>`.
 //!
-//! Owns: expanding the grid and applying overrides (pure). The CLI runs them.
+//! Owns: expanding the grid and applying overrides (pure). [`run`] runs the
+//! settings and builds `sweep.csv` / `sweep.md`; the CLI writes and prints them.
+
+pub mod run;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

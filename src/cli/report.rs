@@ -1,0 +1,34 @@
+//! `vfmbench report DIR`: set a run beside the paper's tables (and optionally
+//! another run) — `report::build::write_report` — and say what was written.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use crate::report::build::{load_tolerances, write_report};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A run folder, e.g. results/paper.
+    dir: PathBuf,
+    /// Tolerance file (default: the built-in paper_tables/tolerances.yaml).
+    #[arg(long, value_name = "FILE")]
+    tolerances: Option<PathBuf>,
+    /// Another run folder to set beside this one (e.g. results/paper for
+    /// results/paper_rendered: projected vs rendered R²).
+    #[arg(long, value_name = "DIR")]
+    baseline: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    let tol = load_tolerances(a.tolerances.as_deref()).map_err(anyhow::Error::msg)?;
+    let w = write_report(&a.dir, &tol, a.baseline.as_deref()).map_err(anyhow::Error::msg)?;
+    say!("{}: wrote {}", a.dir.display(), w.files.join(", "));
+    if w.failures.is_empty() {
+        say!("every compared R² is within tolerance");
+    } else {
+        say!("{} cell(s) outside tolerance or missing (see report.md; `vfmbench verify` exits 1)", w.failures.len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
