@@ -3,7 +3,8 @@
 //! yaw error).
 //!
 //! Owns: the two wrapping conventions — headings in [0, 360) and differences in
-//! [-180, 180). Must not: import anything else of the crate; it is pure
+//! [-180, 180) — and the angle from a (sine, cosine) pair, the decoding of the
+//! `sin_cos` yaw encoding. Must not: import anything else of the crate; it is pure
 //! arithmetic at the bottom of the module graph.
 
 /// Wrap an angle in degrees to [0, 360).
@@ -21,6 +22,13 @@ pub fn wrap_deg_180(a: f64) -> f64 {
     (a + 180.0).rem_euclid(360.0) - 180.0
 }
 
+/// The heading in [0, 360) whose sine and cosine are proportional to `(s, c)`:
+/// `atan2(s, c)` in degrees. The pair need not have unit length (two separately
+/// fitted models predict it); only its direction counts. `(0, 0)` gives 0.
+pub fn deg_from_sin_cos(s: f64, c: f64) -> f64 {
+    wrap_deg_360(s.atan2(c).to_degrees())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -32,5 +40,23 @@ mod tests {
         assert_eq!(wrap_deg_180(190.0), -170.0);
         assert_eq!(wrap_deg_180(-190.0), 170.0);
         assert_eq!(wrap_deg_180(180.0), -180.0);
+    }
+
+    #[test]
+    fn sin_cos_round_trips_every_heading() {
+        // Every tenth of a degree, and the values next to the wrap point.
+        for k in 0..3600 {
+            let a = k as f64 / 10.0;
+            let r = a.to_radians();
+            let back = deg_from_sin_cos(r.sin(), r.cos());
+            assert!(wrap_deg_180(back - a).abs() < 1e-9, "{a} -> {back}");
+            assert!((0.0..360.0).contains(&back), "{back}");
+            // Only the direction counts: a scaled pair decodes to the same angle.
+            assert!(wrap_deg_180(deg_from_sin_cos(3.0 * r.sin(), 3.0 * r.cos()) - a).abs() < 1e-9);
+        }
+        assert_eq!(deg_from_sin_cos(0.0, 1.0), 0.0);
+        assert_eq!(deg_from_sin_cos(1.0, 0.0), 90.0);
+        assert_eq!(deg_from_sin_cos(-1e-300, 1.0), 0.0, "just below 0 wraps to 360 - ε, which is 360 in f64 and so 0");
+        assert_eq!(deg_from_sin_cos(0.0, 0.0), 0.0);
     }
 }

@@ -4,7 +4,8 @@
 //! `config` sits above the stages it composes: it parses the document
 //! (`raw::RawExperiment`, whose sections are the stages' own `Raw…` types),
 //! rewrites parser errors for people (`syntax`), checks the top-level keys
-//! (`name`, `seed`, `description`, `dataset`, `targets`, `outputs`) and calls
+//! (`name`, `seed`, `description`, `dataset`, `targets`, `yaw_encoding`,
+//! `outputs`) and calls
 //! each stage's checker for its section:
 //!
 //! | section | owned by (raw type, checked type, defaults, checker) |
@@ -52,6 +53,8 @@ pub mod defaults {
 
     /// Arbitrary but fixed: the paper's year.
     pub const SEED: u64 = 2023;
+    /// The paper learns yaw as plain degrees (§2.3, Table 5).
+    pub const YAW_ENCODING: super::YawEncoding = super::YawEncoding::Degrees;
     /// Results root, relative to the working directory.
     pub const OUTPUT_DIR: &str = "results";
 }
@@ -73,6 +76,23 @@ pub struct OutputConfig {
     pub predictions: bool,
 }
 
+/// How the models learn the yaw target. The metrics are computed on degrees
+/// either way (plain and circular, `eval::metrics`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum YawEncoding {
+    /// Fit each model to the heading in degrees, as the paper does: 359° and 1°
+    /// are 358° apart for the model.
+    Degrees,
+    /// Fit one model to sin(yaw) and one to cos(yaw) (the same entry, its own
+    /// seed streams `…/sin` and `…/cos`), and predict atan2(sin, cos) in [0, 360).
+    SinCos,
+}
+
+impl YawEncoding {
+    pub const NAMES: [&'static str; 2] = ["degrees", "sin_cos"];
+}
+
 /// A validated experiment.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Experiment {
@@ -83,6 +103,7 @@ pub struct Experiment {
     pub features: FeatureConfig,
     pub protocol: ProtocolConfig,
     pub targets: Vec<Target>,
+    pub yaw_encoding: YawEncoding,
     pub models: Vec<ModelEntry>,
     pub outputs: OutputConfig,
 }
@@ -205,10 +226,11 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
         check_protocol_fits(&protocol, sim.flights.samples, raw.protocol.as_ref(), ck)?;
     }
     let targets = check_targets(&raw.targets, ck)?;
+    let yaw_encoding = check_yaw_encoding(&raw.yaw_encoding, &targets, ck)?;
     let models = check_entries(&raw.models, ck)?;
     let outputs = check_outputs(raw.outputs.as_ref(), ck)?;
 
-    Ok(Experiment { name, description, seed, source, features, protocol, targets, models, outputs })
+    Ok(Experiment { name, description, seed, source, features, protocol, targets, yaw_encoding, models, outputs })
 }
 
 fn source_markers(source: &Source) -> Option<usize> {
@@ -235,6 +257,24 @@ fn check_targets(raw: &Option<Sp<Vec<Sp<String>>>>, ck: &Checker) -> Result<Vec<
         out.push(target);
     }
     Ok(out)
+}
+
+fn check_yaw_encoding(raw: &Option<Sp<String>>, targets: &[Target], ck: &Checker) -> Result<YawEncoding, ConfigError> {
+    let enc = match ck.choice("yaw_encoding", raw, YawEncoding::NAMES[0], &YawEncoding::NAMES)? {
+        "sin_cos" => YawEncoding::SinCos,
+        _ => defaults::YAW_ENCODING,
+    };
+    if let (YawEncoding::SinCos, Some(v)) = (enc, raw) {
+        if !targets.contains(&Target::Yaw) {
+            return Err(ck.invalid(
+                "yaw_encoding",
+                pos_of(v),
+                "\"sin_cos\"",
+                "applies to the yaw target, which `targets` does not list; add yaw to `targets` or remove `yaw_encoding`",
+            ));
+        }
+    }
+    Ok(enc)
 }
 
 fn check_outputs(raw: Option<&RawOutputs>, ck: &Checker) -> Result<OutputConfig, ConfigError> {

@@ -28,6 +28,7 @@ pub struct RawExperiment {
     pub features: Option<RawFeatures>,
     pub protocol: Option<RawProtocol>,
     pub targets: Option<Sp<Vec<Sp<String>>>>,
+    pub yaw_encoding: Option<Sp<String>>,
     pub models: Option<Sp<Vec<Sp<RawModelEntry>>>>,
     pub outputs: Option<RawOutputs>,
 }
@@ -45,6 +46,7 @@ impl RawExperiment {
             && self.features.is_none()
             && self.protocol.is_none()
             && self.targets.is_none()
+            && self.yaw_encoding.is_none()
             && self.models.is_none()
             && self.outputs.is_none()
     }

@@ -33,6 +33,7 @@ fn defaults_fill_everything() {
     assert_eq!(e.features, FeatureConfig::default());
     assert_eq!(e.protocol, ProtocolConfig::default());
     assert_eq!(e.targets, Target::ALL.to_vec());
+    assert_eq!(e.yaw_encoding, YawEncoding::Degrees);
     assert_eq!(e.models.iter().map(|m| m.params.family()).collect::<Vec<_>>(), crate::models::FAMILIES.to_vec());
     assert_eq!(e.results_dir(), Path::new("results/t"));
     // The name defaults to the file stem.
@@ -201,6 +202,12 @@ fn feature_protocol_target_output_rules() {
     rejects("targets: [x, roll]\n", "targets[1]", 1, "one of: x, y, z, yaw");
     rejects("targets:\n  - x\n  - x\n", "targets[1]", 3, "must not repeat");
     rejects("outputs:\n  dir: ''\n", "outputs.dir", 2, "directory path");
+    rejects("yaw_encoding: radians\n", "yaw_encoding", 1, "must be one of: degrees, sin_cos");
+    rejects("yaw_encoding: SinCos\n", "yaw_encoding", 1, "must be one of: degrees, sin_cos");
+    rejects("yaw_encoding: 3\n", "yaw_encoding", 1, "");
+    rejects("targets: [x, z]\nyaw_encoding: sin_cos\n", "yaw_encoding", 2, "applies to the yaw target, which `targets` does not list");
+    assert_eq!(parse_str("yaw_encoding: sin_cos\n").unwrap().yaw_encoding, YawEncoding::SinCos);
+    assert_eq!(parse_str("targets: [x]\nyaw_encoding: degrees\n").unwrap().yaw_encoding, YawEncoding::Degrees);
 }
 
 #[test]

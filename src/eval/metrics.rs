@@ -10,6 +10,21 @@
 //! `run.json` (read back as undefined, see [`Metrics`]), `NaN` in the CSV files,
 //! "undefined" in `report.md`, and a failed cell in `verify`.
 //!
+//! # Circular R² (yaw)
+//!
+//! R² on raw degrees treats 359° and 1° as 358° apart. For angular targets the
+//! metrics add the circular MAE (differences wrapped to [-180°, 180°)) and a
+//! circular R²:
+//!
+//! ```text
+//! R²_circ = 1 − Σ wrap(ŷ − y)² / Σ wrap(y − ȳ)²,   ȳ = atan2(Σ sin y, Σ cos y)
+//! ```
+//!
+//! the residuals wrapped as in the circular MAE, the spread taken around the
+//! circular mean ȳ, also wrapped. On headings that never come near the wrap it
+//! equals the plain R²; a prediction of 1° for 359° counts as 2° off, not 358°.
+//! It is undefined (NaN) where every heading is the same, as R² is.
+//!
 //! # Overflow
 //!
 //! Each metric is summed plainly (the figures every valid run records). Only if
@@ -95,6 +110,20 @@ pub fn circular_mae_deg(y: &[f64], pred: &[f64]) -> f64 {
     y.iter().zip(pred).map(|(a, b)| wrap_deg_180(b - a).abs()).sum::<f64>() / y.len() as f64
 }
 
+/// Circular R² in degrees (see the module docs): residuals and the spread
+/// around the circular mean, both wrapped to [-180, 180).
+pub fn circular_r2_deg(y: &[f64], pred: &[f64]) -> f64 {
+    assert_eq!(y.len(), pred.len());
+    let (s, c) = y.iter().fold((0.0, 0.0), |(s, c), a| (s + a.to_radians().sin(), c + a.to_radians().cos()));
+    let mean = s.atan2(c).to_degrees();
+    let ss_res: f64 = y.iter().zip(pred).map(|(a, b)| wrap_deg_180(b - a).powi(2)).sum();
+    let ss_tot: f64 = y.iter().map(|a| wrap_deg_180(a - mean).powi(2)).sum();
+    if ss_tot == 0.0 || y.is_empty() {
+        return f64::NAN;
+    }
+    1.0 - ss_res / ss_tot
+}
+
 /// Slope and intercept of the least-squares line `pred ≈ a + b · y` (the
 /// regression line of the paper's Figures 7–10).
 pub fn regression_line(y: &[f64], pred: &[f64]) -> (f64, f64) {
@@ -118,6 +147,10 @@ pub struct Metrics {
     /// Only for angular targets (yaw): MAE with wrapped differences.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub circular_mae: Option<f64>,
+    /// Only for angular targets (yaw): the circular R² (module docs); inside
+    /// `Some`, NaN = undefined, written `null` and read back as `Some(NaN)`.
+    #[serde(skip_serializing_if = "Option::is_none", default, deserialize_with = "some_nan_if_null")]
+    pub circular_r2: Option<f64>,
 }
 
 impl Metrics {
@@ -127,7 +160,13 @@ impl Metrics {
     }
 
     pub fn compute(y: &[f64], pred: &[f64], angular: bool) -> Metrics {
-        Metrics { r2: r2(y, pred), mae: mae(y, pred), rmse: rmse(y, pred), circular_mae: angular.then(|| circular_mae_deg(y, pred)) }
+        Metrics {
+            r2: r2(y, pred),
+            mae: mae(y, pred),
+            rmse: rmse(y, pred),
+            circular_mae: angular.then(|| circular_mae_deg(y, pred)),
+            circular_r2: angular.then(|| circular_r2_deg(y, pred)),
+        }
     }
 }
 
@@ -173,6 +212,29 @@ mod tests {
     }
 
     #[test]
+    fn circular_metrics_wrap_at_360() {
+        // 359° predicted for 1° is 2° off, not 358°.
+        assert_eq!(circular_mae_deg(&[1.0], &[359.0]), 2.0);
+        assert_eq!(circular_mae_deg(&[359.0, 1.0], &[1.0, 359.0]), 2.0);
+        // Headings 350° and 10°: circular mean 0°, spread 10² + 10² = 200.
+        // Predicted 355° and 5°: residuals ±5 → 50 → R²_circ = 1 − 50/200.
+        let y = [350.0, 10.0];
+        assert!((circular_r2_deg(&y, &[355.0, 5.0]) - 0.75).abs() < 1e-12);
+        // Plain R² on raw degrees sees a mean of 180° and a spread of 2 · 170².
+        assert!((r2(&y, &[355.0, 5.0]) - (1.0 - 50.0 / 57800.0)).abs() < 1e-12);
+        // Swapped: residuals ±20 → 800 → 1 − 4 = −3.
+        assert!((circular_r2_deg(&y, &[10.0, 350.0]) + 3.0).abs() < 1e-12);
+        // Away from the wrap it is the plain R².
+        let (y, p) = ([10.0, 20.0, 30.0, 40.0], [12.0, 18.0, 33.0, 40.0]);
+        assert!((circular_r2_deg(&y, &p) - r2(&y, &p)).abs() < 1e-12);
+        // Undefined for a single heading, as R² is; only angular targets carry it.
+        assert!(circular_r2_deg(&[90.0, 90.0], &[90.0, 91.0]).is_nan());
+        let m = Metrics::compute(&[350.0, 10.0], &[355.0, 5.0], true);
+        assert_eq!((m.circular_mae, m.circular_r2.map(|v| (v * 1e9).round() / 1e9)), (Some(5.0), Some(0.75)));
+        assert_eq!(Metrics::compute(&y, &p, false).circular_r2, None);
+    }
+
+    #[test]
     fn r2_is_undefined_without_variance() {
         // scikit-learn: NaN for fewer than two samples; NaN (perfect) or -inf
         // (imperfect) for a constant truth with `force_finite=False`. We used to
@@ -188,7 +250,7 @@ mod tests {
 
     #[test]
     fn undefined_r2_survives_json() {
-        let m = Metrics { r2: f64::NAN, mae: 0.5, rmse: 0.75, circular_mae: None };
+        let m = Metrics { r2: f64::NAN, mae: 0.5, rmse: 0.75, circular_mae: None, circular_r2: None };
         let json = serde_json::to_string(&m).unwrap();
         assert_eq!(json, r#"{"r2":null,"mae":0.5,"rmse":0.75}"#);
         let back: Metrics = serde_json::from_str(&json).unwrap();
@@ -196,6 +258,13 @@ mod tests {
         let defined: Metrics = serde_json::from_str(r#"{"r2":0.25,"mae":0.5,"rmse":0.75}"#).unwrap();
         assert_eq!(defined.r2, 0.25);
         assert!(serde_json::from_str::<Metrics>(r#"{"r2":"x","mae":0.5,"rmse":0.75}"#).is_err());
+        // An undefined circular R² stays "present but undefined"; absent stays absent.
+        let yaw = Metrics { circular_mae: Some(1.0), circular_r2: Some(f64::NAN), ..m };
+        let json = serde_json::to_string(&yaw).unwrap();
+        assert!(json.ends_with(r#""circular_mae":1.0,"circular_r2":null}"#), "{json}");
+        let back: Metrics = serde_json::from_str(&json).unwrap();
+        assert!(back.circular_r2.is_some_and(f64::is_nan));
+        assert_eq!(serde_json::from_str::<Metrics>(r#"{"r2":0.25,"mae":0.5,"rmse":0.75}"#).unwrap().circular_r2, None);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //!
 //! Seeds: the split from stream `split`, the folds from `cv`, and model entry
 //! `name` on target `t` from `model/{name}/{t}/holdout` and
-//! `model/{name}/{t}/fold/{k}`. Models run one after another (each may use all
+//! `model/{name}/{t}/fold/{k}` (under `yaw_encoding: sin_cos`, the yaw fits
+//! from those names + `/sin` and `/cos`). Models run one after another (each may use all
 //! threads inside), so their timings do not compete.
 //!
 //! Before anything is fitted, the rows present are checked against the
@@ -19,7 +20,8 @@ use std::time::Instant;
 
 use super::metrics::{mean_std, Metrics};
 use super::record::{DatasetInfo, Environment, FoldResult, ModelResult, ProtocolInfo, RunRecord, RECORD_VERSION};
-use crate::config::{Experiment, Target};
+use crate::angle::deg_from_sin_cos;
+use crate::config::{Experiment, Target, YawEncoding};
 use crate::dataset::Dataset;
 use crate::matrix::Matrix;
 use crate::models::ModelError;
@@ -160,18 +162,23 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
     for &t in &exp.targets {
         let y = data.target(t);
         let truth = pick(y, &holdout.test_rows);
+        // Under `yaw_encoding: sin_cos` the models learn the heading's sine and cosine.
+        let sin_cos = (t == Target::Yaw && exp.yaw_encoding == YawEncoding::SinCos)
+            .then(|| y.iter().map(|a| (a.to_radians().sin(), a.to_radians().cos())).unzip::<f64, f64, Vec<f64>, Vec<f64>>());
         let mut preds = Vec::new();
         for m in &exp.models {
             let err = |stage: String| move |source: ModelError| EvalError::Model { model: m.name.clone(), target: t.name().into(), stage, source };
             on_fit(&format!("{} {} (holdout)", t.name(), m.name));
             let (pred, fit_s, predict_s) =
-                fit_predict(m, &holdout, y, seeds.seed_u64(&format!("model/{}/{}/holdout", m.name, t.name()))).map_err(err("holdout".into()))?;
+                fit_predict_target(m, &holdout, y, sin_cos.as_ref(), &|part| seeds.seed_u64(&format!("model/{}/{}/holdout{part}", m.name, t.name())))
+                    .map_err(err("holdout".into()))?;
             let metrics = Metrics::compute(&truth, &pred, t.is_angle());
             let mut cv = Vec::with_capacity(folds.len());
             for (k, f) in folds.iter().enumerate() {
                 on_fit(&format!("{} {} (fold {}/{})", t.name(), m.name, k + 1, folds.len()));
                 let (fp, fs, ps) =
-                    fit_predict(m, f, y, seeds.seed_u64(&format!("model/{}/{}/fold/{k}", m.name, t.name()))).map_err(err(format!("fold {k}")))?;
+                    fit_predict_target(m, f, y, sin_cos.as_ref(), &|part| seeds.seed_u64(&format!("model/{}/{}/fold/{k}{part}", m.name, t.name())))
+                        .map_err(err(format!("fold {k}")))?;
                 let ft = pick(y, &f.test_rows);
                 cv.push(FoldResult {
                     fold: k,
@@ -218,6 +225,24 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         results,
     };
     Ok(RunOutput { record, predictions: Predictions { rows: holdout.test_rows.clone(), by_target } })
+}
+
+/// Fit and predict one target: directly, or — given the target's sines and
+/// cosines — one fit to each, decoded by atan2 to degrees in [0, 360) (times
+/// summed). `seed(part)` is the seed of a fit: part "" for a direct fit (the
+/// seeds every `degrees` run has always used), "/sin" and "/cos" otherwise.
+fn fit_predict_target(
+    m: &crate::models::ModelEntry,
+    prep: &Prepared,
+    y: &[f64],
+    sin_cos: Option<&(Vec<f64>, Vec<f64>)>,
+    seed: &dyn Fn(&str) -> u64,
+) -> Result<(Vec<f64>, f64, f64), ModelError> {
+    let Some((sin, cos)) = sin_cos else { return fit_predict(m, prep, y, seed("")) };
+    let (ps, fit_sin, predict_sin) = fit_predict(m, prep, sin, seed("/sin"))?;
+    let (pc, fit_cos, predict_cos) = fit_predict(m, prep, cos, seed("/cos"))?;
+    let pred = ps.iter().zip(&pc).map(|(&s, &c)| deg_from_sin_cos(s, c)).collect();
+    Ok((pred, fit_sin + fit_cos, predict_sin + predict_cos))
 }
 
 /// Fit on `prep.train`, predict `prep.test`; returns predictions and wall times.
@@ -276,6 +301,38 @@ mod tests {
         let (d, info) = dataset(8, |i| i as f64);
         let ok = run(&experiment("protocol: {cv_folds: 3}\nmodels: [{model: knn, n_neighbors: 4}]\n"), &d, info, &|_| {}).unwrap();
         assert_eq!((ok.record.protocol.n_train, ok.record.protocol.n_test, ok.record.results[0].cv.len()), (6, 2, 3));
+    }
+
+    #[test]
+    fn sin_cos_recovers_headings_exactly_on_noise_free_input() {
+        // 20 distinct feature values, each seen 4 times, each with its own heading,
+        // half of them within 30° of the wrap at 0°/360°; a 1-nearest-neighbour
+        // model finds an identical training row for every test row.
+        let n = 80;
+        let yaw = |i: usize| ((i % 20) as f64 * 3.0 + 345.0).rem_euclid(360.0) + 0.25 * (i % 20) as f64;
+        let (mut d, info) = dataset(n, |i| (i % 20) as f64);
+        d.x = Matrix::from_vec(n, 4, (0..n).flat_map(|i| [1.0, (i % 20) as f64, 100.0 + (i % 20) as f64, 50.0]).collect());
+        d.targets[3] = (0..n).map(yaw).collect();
+        let exp = |enc: &str| {
+            crate::config::parse(
+                &format!("name: t\ndataset: d.csv\nfeatures: {{markers: 1}}\ntargets: [yaw]\nyaw_encoding: {enc}\nprotocol: {{cv_folds: 2}}\nmodels: [{{model: knn, n_neighbors: 1}}]\n"),
+                std::path::Path::new("t.yaml"),
+            )
+            .unwrap()
+        };
+        let out = run(&exp("sin_cos"), &d, info.clone(), &|_| {}).unwrap();
+        let tp = &out.predictions.by_target[0];
+        for (t, p) in tp.truth.iter().zip(&tp.models[0].1) {
+            assert!((p - t).abs() < 1e-9, "{t} -> {p}");
+            assert!((0.0..360.0).contains(p));
+        }
+        let h = &out.record.results[0].holdout;
+        assert!(h.mae < 1e-9 && h.circular_mae.unwrap() < 1e-9 && (h.circular_r2.unwrap() - 1.0).abs() < 1e-12, "{h:?}");
+        // The degrees encoding fits the same rows with the same (plain) seeds it always had.
+        let plain = run(&exp("degrees"), &d, info, &|_| {}).unwrap();
+        assert_eq!(plain.record.results[0].holdout.mae, 0.0);
+        assert_eq!(plain.record.config["yaw_encoding"], "degrees");
+        assert_eq!(out.record.config["yaw_encoding"], "sin_cos");
     }
 
     #[test]

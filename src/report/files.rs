@@ -7,8 +7,9 @@
 //! (holdout test set; metres or degrees), `circular_mae` (yaw only, else empty),
 //! `fit_s`, `predict_s` (wall seconds: fit on the training rows, predict all test
 //! rows), `cv_r2_mean`, `cv_r2_std`, `cv_mae_mean`, `cv_mae_std` (over folds,
-//! population std; empty without CV), `n_train`, `n_test`. This schema is stable:
-//! columns are only ever appended.
+//! population std; empty without CV), `n_train`, `n_test`, `circular_r2` (yaw
+//! only, else empty; `eval::metrics`). This schema is stable: columns are only
+//! ever appended.
 //!
 //! # `predictions.csv`
 //!
@@ -31,7 +32,7 @@ use crate::eval::{Predictions, RunRecord};
 use crate::io::write_dir_atomic;
 
 /// Columns of `metrics.csv`, in order.
-pub const METRICS_COLUMNS: [&str; 15] = [
+pub const METRICS_COLUMNS: [&str; 16] = [
     "target",
     "model",
     "family",
@@ -47,6 +48,7 @@ pub const METRICS_COLUMNS: [&str; 15] = [
     "cv_mae_std",
     "n_train",
     "n_test",
+    "circular_r2",
 ];
 
 fn opt(v: Option<f64>) -> String {
@@ -61,7 +63,7 @@ pub fn metrics_csv(rec: &RunRecord) -> String {
         let h = &r.holdout;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.target,
             r.model,
             r.family,
@@ -76,7 +78,8 @@ pub fn metrics_csv(rec: &RunRecord) -> String {
             opt(r.cv_mae_mean),
             opt(r.cv_mae_std),
             rec.protocol.n_train,
-            rec.protocol.n_test
+            rec.protocol.n_test,
+            opt(h.circular_r2)
         );
     }
     s

@@ -178,6 +178,15 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
             if !circ.is_empty() {
                 let _ = writeln!(s, "\nYaw MAE with differences wrapped to ±180° (circular): {}.", circ.join(", "));
             }
+            let circ_r2: Vec<String> =
+                cells.iter().filter_map(|c| c.ours.as_ref().and_then(|o| o.holdout.circular_r2.map(|v| format!("{} {}", c.paper.model, r2f(v, 4))))).collect();
+            if !circ_r2.is_empty() {
+                let _ = writeln!(
+                    s,
+                    "Circular R² (residuals wrapped to ±180°, spread around the circular mean; README \"Yaw as an angle\"): {}.",
+                    circ_r2.join(", ")
+                );
+            }
         }
         s.push('\n');
     }
