@@ -202,7 +202,7 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
     let features = check_features(raw.features.as_ref(), n_markers_sim, ck)?;
     let protocol = check_protocol(raw.protocol.as_ref(), ck)?;
     if let Source::Simulate(sim) = &source {
-        check_protocol_fits(&protocol, sim.flights.samples, raw.protocol.as_ref(), ck)?;
+        check_protocol_fits(&protocol, sim.flights.samples, sim.flights.count, raw.protocol.as_ref(), ck)?;
     }
     let targets = check_targets(&raw.targets, ck)?;
     let models = check_entries(&raw.models, ck)?;

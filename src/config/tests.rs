@@ -197,6 +197,25 @@ fn feature_protocol_target_output_rules() {
         4,
         "(allowed with 9 training rows: 0 (no cross-validation) or 2 to 4) (`flights.samples` = 12)",
     );
+    // `protocol.split` (issue 11 §1): a choice, and the flight rules known from the file.
+    rejects("protocol:\n  split: by_route\n", "protocol.split", 2, "\"by_route\": must be one of: random, by_flight");
+    rejects("protocol:\n  split: 1\n", "", 2, "");
+    rejects(
+        "flights:\n  count: 1\nprotocol:\n  split: by_flight\n",
+        "protocol.split",
+        4,
+        "a split by flight needs at least 2 flights, one to train on and one to test on (with fewer, only `random` is allowed) (`flights.samples` = 11703, `flights.count` = 1)",
+    );
+    rejects(
+        "flights:\n  count: 5\nprotocol:\n  split: by_flight\n  cv_folds: 5\n",
+        "protocol.cv_folds",
+        5,
+        "5 flights leave at most 4 training flights beside one held out, too few for 5 folds of whole flights (allowed with 5 flights: 0 (no cross-validation) or 2 to 4, if every fold gets 2 rows)",
+    );
+    assert_eq!(parse_str("protocol:\n  split: random\n").unwrap().protocol, ProtocolConfig::default());
+    let e = parse_str("flights:\n  count: 5\n  samples: 10\nprotocol:\n  split: by_flight\n  test_ratio: 0.05\n  cv_folds: 4\n").unwrap();
+    assert_eq!((e.protocol.split, e.protocol.cv_folds), (crate::protocol::SplitMode::ByFlight, 4), "the row-split sizes do not apply to whole flights");
+    assert!(parse_str("flights:\n  samples: 10\nprotocol:\n  test_ratio: 0.05\n").is_err(), "but they do to rows");
     rejects("targets: []\n", "targets", 1, "at least one of: x, y, z, yaw");
     rejects("targets: [x, roll]\n", "targets[1]", 1, "one of: x, y, z, yaw");
     rejects("targets:\n  - x\n  - x\n", "targets[1]", 3, "must not repeat");

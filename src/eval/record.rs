@@ -80,6 +80,12 @@ pub struct ProtocolInfo {
     pub n_test: usize,
     pub cv_folds: usize,
     pub standardize: bool,
+    /// Flights on the training side, under `protocol.split: by_flight` (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_flights: Option<usize>,
+    /// Flights on the test side, under `protocol.split: by_flight` (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub test_flights: Option<usize>,
 }
 
 /// Where the run ran (timings depend on it).

@@ -3,16 +3,19 @@
 //! same inside each cross-validation fold of the training rows, with a scaler
 //! fitted on that fold's training rows only.
 //!
-//! Seeds: the split from stream `split`, the folds from `cv`, and model entry
-//! `name` on target `t` from `model/{name}/{t}/holdout` and
-//! `model/{name}/{t}/fold/{k}`. Models run one after another (each may use all
-//! threads inside), so their timings do not compete.
+//! Which rows train and test comes from `protocol::plan` (a split by rows or
+//! by flight, then k-fold or group k-fold): the split from stream `split`, the
+//! folds from `cv`. Model entry `name` on target `t` is seeded from
+//! `model/{name}/{t}/holdout` and `model/{name}/{t}/fold/{k}`. Models run one
+//! after another (each may use all threads inside), so their timings do not
+//! compete.
 //!
 //! Before anything is fitted, the rows present are checked against the
-//! protocol (`protocol::check_sizes`: enough test and training rows, folds of
-//! at least 2 validation rows) and against each model's minimum training rows,
-//! and the standardised matrices against overflow. Each failure is an
-//! [`EvalError`] naming the dataset, the key and the counts — a sweep records it
+//! protocol (`protocol::plan`: enough test and training rows — and flights,
+//! under `split: by_flight` — and folds of at least 2 validation rows), against
+//! each model's minimum training rows, and the standardised matrices against
+//! overflow. Each failure is an [`EvalError`] naming the dataset, the key and
+//! the counts — a sweep records it
 //! and runs the next setting; nothing here panics on input.
 
 use std::time::Instant;
@@ -23,7 +26,7 @@ use crate::config::{Experiment, Target};
 use crate::dataset::Dataset;
 use crate::matrix::Matrix;
 use crate::models::ModelError;
-use crate::protocol::{check_sizes, kfold, train_test_split, ProtocolError, Scaler, Split};
+use crate::protocol::{plan, ProtocolError, Scaler, Split};
 use crate::rng::SeedTree;
 
 /// Why a run stopped. Every variant is an ordinary error (a sweep records it
@@ -123,7 +126,7 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
     let n = data.len();
     let source = if dataset.source == "simulated" { "simulated dataset".to_string() } else { dataset.source.clone() };
     let protocol_err = |err: ProtocolError| EvalError::Protocol { dataset: source.clone(), rows: n, err };
-    check_sizes(n, p.test_ratio, p.cv_folds).map_err(protocol_err)?;
+    let plan = plan(p, &data.flight, &mut seeds.stream("split"), &mut seeds.stream("cv")).map_err(protocol_err)?;
     let scaler_err = |o: Overflow| EvalError::Scaler {
         dataset: source.clone(),
         column: data.feature_names.get(o.col).cloned().unwrap_or_else(|| format!("#{}", o.col)),
@@ -133,15 +136,11 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         mean: o.mean,
         scale: o.scale,
     };
-    let split = train_test_split(n, p.test_ratio, &mut seeds.stream("split"));
+    let split = &plan.split;
     let holdout = prepare(&data.x, split.train.clone(), split.test.clone(), p.standardize).map_err(scaler_err)?;
     let mut folds: Vec<Prepared> = Vec::new();
-    if p.cv_folds >= 2 {
-        for f in kfold(split.train.len(), p.cv_folds, &mut seeds.stream("cv")).map_err(protocol_err)? {
-            let tr = f.train.iter().map(|&i| split.train[i]).collect();
-            let te = f.test.iter().map(|&i| split.train[i]).collect();
-            folds.push(prepare(&data.x, tr, te, p.standardize).map_err(scaler_err)?);
-        }
+    for f in &plan.folds {
+        folds.push(prepare(&data.x, f.train.clone(), f.test.clone(), p.standardize).map_err(scaler_err)?);
     }
     // Every model must have enough training rows everywhere, before anything is fitted.
     for (i, m) in exp.models.iter().enumerate() {
@@ -213,7 +212,14 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         seed: exp.seed,
         config: serde_json::to_value(exp).unwrap_or(serde_json::Value::Null),
         dataset,
-        protocol: ProtocolInfo { n_train: split.train.len(), n_test: split.test.len(), cv_folds: p.cv_folds, standardize: p.standardize },
+        protocol: ProtocolInfo {
+            n_train: split.train.len(),
+            n_test: split.test.len(),
+            cv_folds: p.cv_folds,
+            standardize: p.standardize,
+            train_flights: plan.flights.map(|f| f.0),
+            test_flights: plan.flights.map(|f| f.1),
+        },
         environment: Environment::current(),
         results,
     };
@@ -235,6 +241,7 @@ fn fit_predict(m: &crate::models::ModelEntry, prep: &Prepared, y: &[f64], seed: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::train_test_split;
 
     fn experiment(yaml: &str) -> Experiment {
         crate::config::parse(&format!("name: t\ndataset: d.csv\nfeatures: {{markers: 1}}\ntargets: [x]\n{yaml}"), std::path::Path::new("t.yaml")).unwrap()
