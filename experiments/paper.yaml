@@ -46,6 +46,7 @@ features:
   absent_fill: 0.0
   compass: false
 protocol:
+  split: random
   test_ratio: 0.25
   standardize: true
   cv_folds: 5

@@ -166,7 +166,7 @@ impl ProtocolError {
                 flight_folds_range(train_flights)
             ),
             ProtocolError::FlightFoldTooSmall { cv_folds, fold, fold_rows, fold_flights, n_train, train_flights } => format!(
-                "dealing the {train_flights} training flights ({n_train} rows) to {cv_folds} folds leaves fold {fold} with {fold_flights} flight(s) and {fold_rows} validation row(s); every fold needs at least {MIN_FOLD_ROWS} (fewer folds make larger ones)"
+                "dealing the {train_flights} training flights ({n_train} rows) to {cv_folds} folds leaves fold {fold} with {fold_flights} flight(s) and {fold_rows} validation row(s); every fold needs at least {MIN_FOLD_ROWS} validation rows (fewer folds make larger ones)"
             ),
         }
     }

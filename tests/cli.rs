@@ -125,6 +125,55 @@ fn sweep_runs_every_setting_and_ranks_them() {
 }
 
 #[test]
+fn by_flight_holds_out_whole_flights_end_to_end() {
+    // issue 11 §1 on the smoke data (500 frames of 20 flights): no test frame's
+    // flight is trained on, and a sweep records a setting the flights do not allow.
+    let tmp = tempfile::tempdir().unwrap();
+    let exp = "name: bf\nseed: 11\nflights: {count: 20, samples: 500}\nprotocol: {split: by_flight, cv_folds: 2}\ntargets: [x, yaw]\nmodels:\n  - model: knn\n";
+    std::fs::write(tmp.path().join("bf.yaml"), exp).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "bf.yaml", "--no-report"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = run_in(tmp.path(), &["-q", "simulate", "bf.yaml", "--out", "bf.csv"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let data = Csv::read(&tmp.path().join("bf.csv"));
+    let flight_of: Vec<&str> = (0..data.rows.len()).map(|r| data.get(r, "flight")).collect();
+    let preds = Csv::read(&tmp.path().join("results/bf/predictions.csv"));
+    let test_rows: std::collections::BTreeSet<usize> = (0..preds.rows.len()).map(|i| preds.get(i, "row").parse().unwrap()).collect();
+    let test_flights: std::collections::BTreeSet<&str> = test_rows.iter().map(|&r| flight_of[r]).collect();
+    let train_flights: std::collections::BTreeSet<&str> = (0..flight_of.len()).filter(|r| !test_rows.contains(r)).map(|r| flight_of[r]).collect();
+    assert!(test_flights.is_disjoint(&train_flights), "a flight on both sides: {test_flights:?}");
+    let rec = vfmbench::report::read_record(&tmp.path().join("results/bf")).unwrap();
+    assert_eq!(rec.config["protocol"]["split"], "by_flight");
+    assert_eq!((rec.protocol.train_flights, rec.protocol.test_flights), (Some(train_flights.len()), Some(test_flights.len())));
+    assert_eq!(rec.protocol.n_test, test_rows.len());
+    assert!((rec.protocol.n_test as f64 / 500.0 - 0.25).abs() <= 0.02, "test share near test_ratio: {}", rec.protocol.n_test);
+    assert_eq!(rec.results[0].cv.len(), 2);
+    // The random split (the default) trains on frames of every test flight.
+    std::fs::write(tmp.path().join("rnd.yaml"), exp.replace("name: bf", "name: rnd").replace("split: by_flight, ", "")).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "rnd.yaml", "--no-report"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(vfmbench::report::read_record(&tmp.path().join("results/rnd")).unwrap().protocol.test_flights.is_none());
+    // A sweep: 19 folds pass the file's check (20 flights, one held out) but not
+    // the flights actually on the training side; recorded, the others run.
+    std::fs::write(tmp.path().join("s.yaml"), "name: bfs\nbase: bf.yaml\ngrid:\n  protocol.cv_folds: [2, 19]\n").unwrap();
+    let out = run_in(tmp.path(), &["-q", "sweep", "s.yaml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(tmp.path().join("results/bfs/sweep.md")).unwrap();
+    assert!(
+        md.contains("## Settings that could not run")
+            && md.contains("- setting 1 (protocol.cv_folds=19): simulated dataset: 500 rows: `protocol.cv_folds` = 19: the split by flight leaves "),
+        "{md}"
+    );
+    let csv = Csv::read(&tmp.path().join("results/bfs/sweep.csv"));
+    assert!(csv.rows.len() == 2 && (0..2).all(|i| csv.get(i, "setting") == "0"), "setting 0 ran: {:?}", csv.rows);
+    // More folds than the file's 20 flights allow is refused before anything runs.
+    std::fs::write(tmp.path().join("s2.yaml"), "name: bfs2\nbase: bf.yaml\ngrid:\n  protocol.cv_folds: [2, 20]\n").unwrap();
+    let out = run_in(tmp.path(), &["-q", "sweep", "s2.yaml"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("`protocol.cv_folds` = 20: 20 flights leave at most 19 training flights"), "{}", text(&out.stderr));
+}
+
+#[test]
 fn render_then_detect_finds_the_rendered_markers() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = fixture("smoke.yaml");

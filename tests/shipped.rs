@@ -48,3 +48,15 @@ fn paper_yaml_is_the_defaults() {
     assert_eq!(exp.protocol, ProtocolConfig::default());
     assert_eq!(exp.seed, config::defaults::SEED);
 }
+
+#[test]
+fn paper_by_flight_is_paper_with_held_out_flights() {
+    let paper = config::load(&root().join("experiments/paper.yaml")).unwrap();
+    let mut held_out = config::load(&root().join("experiments/paper_by_flight.yaml")).unwrap();
+    assert_eq!(held_out.protocol.split, vfmbench::protocol::SplitMode::ByFlight);
+    assert_eq!(held_out.name, "paper_by_flight");
+    held_out.protocol.split = paper.protocol.split;
+    held_out.name = paper.name.clone();
+    held_out.description = paper.description.clone();
+    assert_eq!(held_out, paper, "every other key as in paper.yaml");
+}

@@ -286,6 +286,25 @@ mod tests {
     }
 
     #[test]
+    fn by_flight_runs_on_whole_flights() {
+        // 12 flights of 10 rows from a dataset file (its `flight` column).
+        let (mut d, info) = dataset(120, |i| i as f64);
+        d.flight = (0..120u32).map(|i| 100 + i / 10).collect();
+        let exp = experiment("protocol: {split: by_flight, cv_folds: 3}\nmodels: [{model: knn, n_neighbors: 2}]\n");
+        let out = run(&exp, &d, info.clone(), &|_| {}).unwrap();
+        let p = &out.record.protocol;
+        assert_eq!((p.n_train, p.n_test, p.train_flights, p.test_flights), (90, 30, Some(9), Some(3)));
+        let test: std::collections::BTreeSet<u32> = out.predictions.rows.iter().map(|&r| d.flight[r]).collect();
+        assert_eq!(test.len(), 3);
+        assert!(out.record.results[0].cv.iter().all(|f| (f.n_train, f.n_test) == (60, 30)), "3 training flights per fold");
+        // One flight: refused with the counts, as a sweep would record it.
+        d.flight = vec![7; 120];
+        let e = run(&exp, &d, info, &|_| {}).unwrap_err();
+        assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooFewFlights { rows: 120, flights: 1 }, .. }), "{e:?}");
+        assert!(e.to_string().starts_with("d.csv: 120 rows: `protocol.split` = \"by_flight\": 120 row(s) from 1 flight(s)"), "{e}");
+    }
+
+    #[test]
     fn a_scaler_overflow_names_the_feature() {
         // Training values 1e-14 apart (scale 5e-15) and a test value of 1e300:
         // (1e300 − mean) / 5e-15 does not fit in f64. That is the scaler's
