@@ -3,17 +3,20 @@
 //! same inside each cross-validation fold of the training rows, with a scaler
 //! fitted on that fold's training rows only.
 //!
-//! Seeds: the split from stream `split`, the folds from `cv`, and model entry
-//! `name` on target `t` from `model/{name}/{t}/holdout` and
-//! `model/{name}/{t}/fold/{k}` (under `yaw_encoding: sin_cos`, the yaw fits
-//! from those names + `/sin` and `/cos`). Models run one after another (each may use all
-//! threads inside), so their timings do not compete.
+//! Which rows train and test comes from `protocol::plan` (a split by rows or
+//! by flight, then k-fold or group k-fold): the split from stream `split`, the
+//! folds from `cv`. Model entry `name` on target `t` is seeded from
+//! `model/{name}/{t}/holdout` and `model/{name}/{t}/fold/{k}` (under
+//! `yaw_encoding: sin_cos`, the yaw fits from those names + `/sin` and `/cos`).
+//! Models run one after another (each may use all threads inside), so their
+//! timings do not compete.
 //!
 //! Before anything is fitted, the rows present are checked against the
-//! protocol (`protocol::check_sizes`: enough test and training rows, folds of
-//! at least 2 validation rows) and against each model's minimum training rows,
-//! and the standardised matrices against overflow. Each failure is an
-//! [`EvalError`] naming the dataset, the key and the counts — a sweep records it
+//! protocol (`protocol::plan`: enough test and training rows — and flights,
+//! under `split: by_flight` — and folds of at least 2 validation rows), against
+//! each model's minimum training rows, and the standardised matrices against
+//! overflow. Each failure is an [`EvalError`] naming the dataset, the key and
+//! the counts — a sweep records it
 //! and runs the next setting; nothing here panics on input.
 
 use std::time::Instant;
@@ -25,7 +28,7 @@ use crate::config::{Experiment, Target, YawEncoding};
 use crate::dataset::Dataset;
 use crate::matrix::Matrix;
 use crate::models::ModelError;
-use crate::protocol::{check_sizes, kfold, train_test_split, ProtocolError, Scaler, Split};
+use crate::protocol::{plan, ProtocolError, Scaler, Split};
 use crate::rng::SeedTree;
 
 /// Why a run stopped. Every variant is an ordinary error (a sweep records it
@@ -125,7 +128,7 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
     let n = data.len();
     let source = if dataset.source == "simulated" { "simulated dataset".to_string() } else { dataset.source.clone() };
     let protocol_err = |err: ProtocolError| EvalError::Protocol { dataset: source.clone(), rows: n, err };
-    check_sizes(n, p.test_ratio, p.cv_folds).map_err(protocol_err)?;
+    let plan = plan(p, &data.flight, &mut seeds.stream("split"), &mut seeds.stream("cv")).map_err(protocol_err)?;
     let scaler_err = |o: Overflow| EvalError::Scaler {
         dataset: source.clone(),
         column: data.feature_names.get(o.col).cloned().unwrap_or_else(|| format!("#{}", o.col)),
@@ -135,15 +138,11 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         mean: o.mean,
         scale: o.scale,
     };
-    let split = train_test_split(n, p.test_ratio, &mut seeds.stream("split"));
+    let split = &plan.split;
     let holdout = prepare(&data.x, split.train.clone(), split.test.clone(), p.standardize).map_err(scaler_err)?;
     let mut folds: Vec<Prepared> = Vec::new();
-    if p.cv_folds >= 2 {
-        for f in kfold(split.train.len(), p.cv_folds, &mut seeds.stream("cv")).map_err(protocol_err)? {
-            let tr = f.train.iter().map(|&i| split.train[i]).collect();
-            let te = f.test.iter().map(|&i| split.train[i]).collect();
-            folds.push(prepare(&data.x, tr, te, p.standardize).map_err(scaler_err)?);
-        }
+    for f in &plan.folds {
+        folds.push(prepare(&data.x, f.train.clone(), f.test.clone(), p.standardize).map_err(scaler_err)?);
     }
     // Every model must have enough training rows everywhere, before anything is fitted.
     for (i, m) in exp.models.iter().enumerate() {
@@ -220,7 +219,14 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         seed: exp.seed,
         config: serde_json::to_value(exp).unwrap_or(serde_json::Value::Null),
         dataset,
-        protocol: ProtocolInfo { n_train: split.train.len(), n_test: split.test.len(), cv_folds: p.cv_folds, standardize: p.standardize },
+        protocol: ProtocolInfo {
+            n_train: split.train.len(),
+            n_test: split.test.len(),
+            cv_folds: p.cv_folds,
+            standardize: p.standardize,
+            train_flights: plan.flights.map(|f| f.0),
+            test_flights: plan.flights.map(|f| f.1),
+        },
         environment: Environment::current(),
         results,
     };
@@ -260,6 +266,7 @@ fn fit_predict(m: &crate::models::ModelEntry, prep: &Prepared, y: &[f64], seed: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::train_test_split;
 
     fn experiment(yaml: &str) -> Experiment {
         crate::config::parse(&format!("name: t\ndataset: d.csv\nfeatures: {{markers: 1}}\ntargets: [x]\n{yaml}"), std::path::Path::new("t.yaml")).unwrap()
@@ -333,6 +340,25 @@ mod tests {
         assert_eq!(plain.record.results[0].holdout.mae, 0.0);
         assert_eq!(plain.record.config["yaw_encoding"], "degrees");
         assert_eq!(out.record.config["yaw_encoding"], "sin_cos");
+    }
+
+    #[test]
+    fn by_flight_runs_on_whole_flights() {
+        // 12 flights of 10 rows from a dataset file (its `flight` column).
+        let (mut d, info) = dataset(120, |i| i as f64);
+        d.flight = (0..120u32).map(|i| 100 + i / 10).collect();
+        let exp = experiment("protocol: {split: by_flight, cv_folds: 3}\nmodels: [{model: knn, n_neighbors: 2}]\n");
+        let out = run(&exp, &d, info.clone(), &|_| {}).unwrap();
+        let p = &out.record.protocol;
+        assert_eq!((p.n_train, p.n_test, p.train_flights, p.test_flights), (90, 30, Some(9), Some(3)));
+        let test: std::collections::BTreeSet<u32> = out.predictions.rows.iter().map(|&r| d.flight[r]).collect();
+        assert_eq!(test.len(), 3);
+        assert!(out.record.results[0].cv.iter().all(|f| (f.n_train, f.n_test) == (60, 30)), "3 training flights per fold");
+        // One flight: refused with the counts, as a sweep would record it.
+        d.flight = vec![7; 120];
+        let e = run(&exp, &d, info, &|_| {}).unwrap_err();
+        assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooFewFlights { rows: 120, flights: 1 }, .. }), "{e:?}");
+        assert!(e.to_string().starts_with("d.csv: 120 rows: `protocol.split` = \"by_flight\": 120 row(s) from 1 flight(s)"), "{e}");
     }
 
     #[test]
