@@ -158,3 +158,28 @@ fn report_and_verify_refuse_a_record_of_another_version() {
     let out = run_in(tmp.path(), &["report", "results/rep"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
 }
+
+#[test]
+fn report_sets_held_out_flights_beside_the_random_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let random = smoke_run(tmp.path());
+    let yaml =
+        "name: rep_bf\nseed: 3\nflights: {count: 20, samples: 400}\nprotocol: {cv_folds: 0, split: by_flight}\ntargets: [x, yaw]\nmodels:\n  - model: knn\n";
+    std::fs::write(tmp.path().join("rep_bf.yaml"), yaml).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "rep_bf.yaml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = run_in(tmp.path(), &["report", random.to_str().unwrap(), "--baseline", "results/rep_bf"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(random.join("report.md")).unwrap();
+    assert!(md.contains("## Held-out flights: `rep` (split `random`) beside `rep_bf` (split `by_flight`, results/rep_bf)"), "{md}");
+    assert!(md.contains("| target | model | R² random | R² by_flight | ΔR² | MAE random | MAE by_flight |"), "{md}");
+    // Only the targets both runs have: x and yaw, each with its median ΔR².
+    assert!(md.contains("| x | `knn` |") && md.contains("| yaw | `knn` |") && !md.contains("| y | `knn` |"), "{md}");
+    assert!(md.contains("Median ΔR² (`random` − `by_flight`) over the models: x "), "{md}");
+    assert!(md.contains("Yaw, circular R² (random vs by_flight): `knn` "), "{md}");
+    // Two runs that differ in no named setting keep the plain title.
+    let out = run_in(tmp.path(), &["report", random.to_str().unwrap(), "--baseline", random.to_str().unwrap()]);
+    assert!(out.status.success());
+    let md = std::fs::read_to_string(random.join("report.md")).unwrap();
+    assert!(md.contains("## This run beside `rep`") && md.contains("| R² here | R² there |"), "{md}");
+}
