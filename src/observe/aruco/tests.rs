@@ -450,7 +450,7 @@ fn opencv_made_fixtures_our_recall_is_at_least_opencvs_and_no_id_is_wrong() {
 }
 
 #[test]
-#[ignore = "measurement on 1,000+ frames; run in release with --ignored --nocapture"]
+#[ignore = "measurement on 1,000+ frames; run with --ignored --nocapture"]
 fn measure_default_camera() {
     // The experiments' default world and camera (320×240, 82°), not the pinned
     // 640×480 test camera: what `camera.observation: rendered` meets.
@@ -463,7 +463,7 @@ fn measure_default_camera() {
 }
 
 #[test]
-#[ignore = "measurement on 1,000+ frames; run in release with --ignored --nocapture"]
+#[ignore = "measurement on 1,000+ frames; run with --ignored --nocapture"]
 fn measure_default_flights() {
     let n: usize = std::env::var("VFM_FRAMES").ok().and_then(|s| s.parse().ok()).unwrap_or(1200);
     let sample = sample_frames(2023, n, 7, false, RenderOptions::default());
