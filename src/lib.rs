@@ -33,6 +33,7 @@ pub mod io;
 pub mod matrix;
 pub mod models;
 pub mod observe;
+pub mod pose;
 pub mod protocol;
 pub mod report;
 pub mod rng;
