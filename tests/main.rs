@@ -10,6 +10,7 @@ mod images;
 mod malformed;
 mod numerics;
 mod parity;
+mod pnp_parity;
 mod report;
 mod shipped;
 

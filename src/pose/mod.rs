@@ -55,6 +55,9 @@ pub struct PoseEstimate {
     pub roll_deg: f64,
     /// Body → world rotation.
     pub rotation: Rot3,
+    /// The camera pose behind it: world → optical frame (`X_c = R X_w + t`,
+    /// OpenCV's rvec/tvec convention).
+    pub camera: WorldPose,
     /// Detections that went into the solve (mapped, with usable corners).
     pub markers_used: usize,
     /// Root-mean-square reprojection error over the used corners (px, per corner
@@ -197,6 +200,7 @@ fn drone_pose(cam: &Camera, pose: &WorldPose, markers_used: usize, rms_px: f64) 
         pitch_deg: pitch.to_degrees(),
         roll_deg: roll.to_degrees(),
         rotation,
+        camera: *pose,
         markers_used,
         rms_px,
     }

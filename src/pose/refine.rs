@@ -47,14 +47,18 @@ pub const MIN_DEPTH_M: f64 = 1e-6;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LmOptions {
     pub max_iters: usize,
-    /// Stop when the step's largest component (rad or m) falls below this.
+    /// Stop when the step's largest component (rad or m) falls below this (or
+    /// the cost falls by less than 1e-15 of itself).
     pub step_tol: f64,
 }
 
 impl Default for LmOptions {
-    /// 20 iterations: from IPPE's start the error is at its minimum within
-    /// 3–6 (the tests show it); 1e-12 is far below any pose difference that
-    /// matters and still above rounding noise.
+    /// 20 iterations: from IPPE's start on noise-free corners the error is
+    /// at rounding level within a few; with 1 px noise on a marker a few
+    /// pixels wide, Gauss–Newton converges only linearly (large residuals),
+    /// by a factor of about ten per step, and the parity fixture needs up to
+    /// 18 to reach a cost OpenCV's LM does not beat. 1e-12 (rad or m) is far
+    /// below any pose difference that matters and above rounding noise.
     fn default() -> Self {
         LmOptions { max_iters: 20, step_tol: 1e-12 }
     }
@@ -87,6 +91,25 @@ pub fn cost(k: &Intrinsics, pose: &WorldPose, corrs: &[Corr]) -> Option<f64> {
 /// squared pixel residuals). `None` if the start itself has a point behind the
 /// camera or a non-finite cost. Never worse than `start`.
 pub fn refine(k: &Intrinsics, start: WorldPose, corrs: &[Corr], opts: LmOptions) -> Option<(WorldPose, f64)> {
+    cost(k, &start, corrs)?;
+    // Rotate about the points' centroid: `X_c = R (X_w - m) + t_m` with
+    // `t_m = R m + t`. About the world origin, metres away, every rotation
+    // step drags a large translation with it and the normal matrix is badly
+    // conditioned (LM then crawls along the valley: 100+ iterations).
+    let n = corrs.len().max(1) as f64;
+    let m = corrs.iter().fold(Vector3::zeros(), |a, c| a + c.world.coords) / n;
+    let local: Vec<Corr> = corrs.iter().map(|c| Corr { world: Pt3::from(c.world.coords - m), px: c.px }).collect();
+    let (pose, _) = refine_about_origin(k, WorldPose { rot: start.rot, t: start.t + start.rot * m }, &local, opts)?;
+    let back = WorldPose { rot: pose.rot, t: pose.t - pose.rot * m };
+    // Never worse than the start, measured as the caller measures it.
+    let c_start = cost(k, &start, corrs)?;
+    match cost(k, &back, corrs) {
+        Some(cb) if cb < c_start => Some((back, cb)),
+        _ => Some((start, c_start)),
+    }
+}
+
+fn refine_about_origin(k: &Intrinsics, start: WorldPose, corrs: &[Corr], opts: LmOptions) -> Option<(WorldPose, f64)> {
     let mut pose = start;
     let mut c = cost(k, &pose, corrs)?;
     let mut lambda = 1e-3;
@@ -133,7 +156,8 @@ pub fn refine(k: &Intrinsics, start: WorldPose, corrs: &[Corr], opts: LmOptions)
             let cand = WorldPose { rot, t: pose.t + Vector3::new(step[3], step[4], step[5]) };
             match cost(k, &cand, corrs) {
                 Some(nc) if nc < c => {
-                    let small = step.amax() < opts.step_tol;
+                    // Converged: a negligible step, or a decrease at rounding level.
+                    let small = step.amax() < opts.step_tol || c - nc <= 1e-15 * c;
                     pose = cand;
                     c = nc;
                     lambda = (lambda / 10.0).max(1e-12);
@@ -199,6 +223,31 @@ mod tests {
         assert!(refine(&k(), truth, &nan, LmOptions::default()).is_none());
         // Zero iterations: the start comes back unchanged.
         let (p, _) = refine(&k(), truth, &corrs, LmOptions { max_iters: 0, step_tol: 0.0 }).unwrap();
-        assert_eq!(p, truth);
+        assert!(p.rot == truth.rot && (p.t - truth.t).norm() < 1e-12);
+    }
+
+    /// Points 10 m from the world origin with large (1 px on a 10 px
+    /// marker) residuals: rotating about the origin coupled every rotation
+    /// step to a 10 m lever arm and LM needed over 20 iterations; about the
+    /// points' centroid 20 reach what 500 do.
+    #[test]
+    fn converges_within_the_default_iterations_far_from_the_origin() {
+        let off = Vector3::new(8.0, 6.0, 1.9);
+        let truth = WorldPose { rot: Rot3::from_euler_angles(1.3, 0.2, -0.7), t: Vector3::new(0.1, 0.05, 3.0) };
+        let truth = WorldPose { rot: truth.rot, t: truth.t - truth.rot * off };
+        let noise = [[0.9, -1.1], [-0.7, 0.4], [1.2, 0.8], [-0.5, -1.3]];
+        let square = [[-0.1, 0.1], [0.1, 0.1], [0.1, -0.1], [-0.1, -0.1]];
+        let corrs: Vec<Corr> = square
+            .iter()
+            .zip(noise)
+            .map(|(s, e)| {
+                let w = Pt3::from(off + Vector3::new(s[0], 0.0, s[1]));
+                let p = k().project(&(truth.rot * w.coords + truth.t)).unwrap();
+                Corr { world: w, px: [p[0] + e[0], p[1] + e[1]] }
+            })
+            .collect();
+        let (_, c20) = refine(&k(), truth, &corrs, LmOptions::default()).unwrap();
+        let (_, c500) = refine(&k(), truth, &corrs, LmOptions { max_iters: 500, step_tol: 0.0 }).unwrap();
+        assert!(c20 - c500 <= 1e-9 * c500, "20 iterations: {c20}, 500: {c500}");
     }
 }

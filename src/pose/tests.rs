@@ -181,8 +181,8 @@ fn one_pixel_noise_gives_a_bounded_error() {
         );
     }
     assert!(single.0.len() > 1000 && multi.0.len() > 100, "both kinds of frames: {} {}", single.0.len(), multi.0.len());
-    // Measured (this seed): single 0.51 / 3.48 / 5.67 m and 7.5 / 85 / 140°;
-    // multi 0.14 / 0.53 / 1.33 m and 1.27 / 4.5 / 10.1° (median / p95 / max).
+    // Measured (this seed): single 0.51 / 3.48 / 5.67 m and 7.46 / 85 / 140°;
+    // multi 0.14 / 0.53 / 1.73 m and 1.29 / 4.5 / 10.1° (median / p95 / max).
     // Single markers are a few pixels wide at QVGA, and IPPE's two tilts are
     // then often equally good: the p95 is the mirrored solution (the camera
     // placed on the other side of the marker's normal). Bounds ≈ 1.5–2 × the
