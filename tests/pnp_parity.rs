@@ -100,7 +100,6 @@ fn rot_dist(a: &Rot3, b: &Rot3) -> f64 {
     (a.matrix() - b.matrix()).norm()
 }
 
-const POSE_TOL: f64 = 1e-6;
 /// IPPE's third rotation row is √(1 − σ²) of the in-plane block; near a
 /// fronto-parallel view that is the root of a difference near zero, so the
 /// 1e-16 rounding of two differently ordered computations becomes up to

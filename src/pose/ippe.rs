@@ -76,7 +76,8 @@ pub fn rotations(j: &Matrix2<f64>, v: [f64; 2]) -> Option<[Rot3; 2]> {
     // The smaller singular value over the larger is the cosine of the plane's
     // slant; below 1e-6 (89.99994°) the plane is seen edge-on and its depth is
     // undetermined.
-    if !(gamma.is_finite() && gamma > 0.0) || !(a.determinant().abs() > 1e-6 * gamma * gamma) {
+    let det = a.determinant().abs();
+    if !(gamma.is_finite() && gamma > 0.0) || det.is_nan() || det <= 1e-6 * gamma * gamma {
         return None;
     }
     let r22 = a / gamma;

@@ -85,7 +85,7 @@ impl MapMarker {
         let right = (c1 - c0) + (c2 - c3);
         let x = right - z * right.dot(&z);
         let xn = x.norm();
-        if !(xn > 1e-9 * diag_m) {
+        if xn.is_nan() || xn <= 1e-9 * diag_m {
             return Err(MapError::Degenerate { id, area_m2, diag_m });
         }
         let x = x / xn;
@@ -99,7 +99,7 @@ impl MapMarker {
         for i in 0..4 {
             let (a, b, c) = (plane[i], plane[(i + 1) % 4], plane[(i + 2) % 4]);
             let turn = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
-            if !(turn < -MIN_AREA_RATIO * diag_m * diag_m) {
+            if turn.is_nan() || turn >= -MIN_AREA_RATIO * diag_m * diag_m {
                 return Err(MapError::NotConvex { id });
             }
         }

@@ -92,7 +92,7 @@ fn corner_problem(c: &[[f64; 2]; 4]) -> Option<&'static str> {
     for i in 0..4 {
         let (a, b, d) = (c[i], c[(i + 1) % 4], c[(i + 2) % 4]);
         let turn = (b[0] - a[0]) * (d[1] - b[1]) - (b[1] - a[1]) * (d[0] - b[0]);
-        if !(turn > 1e-9 * diag * diag) {
+        if turn.is_nan() || turn <= 1e-9 * diag * diag {
             return Some("not a convex quadrilateral in the detector's corner order");
         }
     }
