@@ -6,10 +6,12 @@
 //!    finite, convex quadrilateral in the detector's order (others are skipped);
 //! 2. for each, both IPPE poses (`ippe`), turned into world → camera poses
 //!    through the marker's plane frame (`map`);
-//! 3. the start: of all those candidates, the one with the lowest reprojection
-//!    error over all kept corners (with one marker: the better of its two);
-//! 4. Levenberg–Marquardt on the reprojection error of all kept corners
-//!    (`refine`) — a few steps for one marker, the joint solve for several;
+//! 3. the starts: all those candidates ranked by their reprojection error over
+//!    all kept corners; the best [`REFINED_STARTS`] (with one marker: both
+//!    of its IPPE solutions) go on;
+//! 4. Levenberg–Marquardt on the reprojection error of all kept corners from
+//!    each start (`refine`; the joint solve when several markers are seen),
+//!    keeping the lowest error;
 //! 5. camera → drone through the mount (the inverse of `sim::camera`: the
 //!    camera sits at the drone's centre, `R_optical→world = R_body→world ·
 //!    R_body→optical`), then x, y, z and the heading in the dataset's

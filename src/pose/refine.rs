@@ -48,7 +48,8 @@ pub const MIN_DEPTH_M: f64 = 1e-6;
 pub struct LmOptions {
     pub max_iters: usize,
     /// Stop when the step's largest component (rad or m) falls below this (or
-    /// the cost falls by less than 1e-15 of itself).
+    /// the cost falls by less than 1e-12 of itself: about 1e-13 px of RMS,
+    /// far below where OpenCV's LM stops).
     pub step_tol: f64,
 }
 
@@ -57,7 +58,7 @@ impl Default for LmOptions {
     /// at rounding level within a few; with 1 px noise on a marker a few
     /// pixels wide, Gauss–Newton converges only linearly (large residuals),
     /// by a factor of about ten per step, and the parity fixture needs up to
-    /// 18 to reach a cost OpenCV's LM does not beat. 1e-12 (rad or m) is far
+    /// 18 to reach rounding level (fewer to the stop rule). 1e-12 (rad or m) is far
     /// below any pose difference that matters and above rounding noise.
     fn default() -> Self {
         LmOptions { max_iters: 20, step_tol: 1e-12 }
@@ -157,7 +158,7 @@ fn refine_about_origin(k: &Intrinsics, start: WorldPose, corrs: &[Corr], opts: L
             match cost(k, &cand, corrs) {
                 Some(nc) if nc < c => {
                     // Converged: a negligible step, or a decrease at rounding level.
-                    let small = step.amax() < opts.step_tol || c - nc <= 1e-15 * c;
+                    let small = step.amax() < opts.step_tol || c - nc <= 1e-12 * c;
                     pose = cand;
                     c = nc;
                     lambda = (lambda / 10.0).max(1e-12);
