@@ -30,6 +30,7 @@ use sha2::{Digest, Sha256};
 use crate::check::elide;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
+use crate::observe::Detection;
 
 /// A field longer than this many characters is shown cut in the middle in an
 /// error message (an unclosed quote makes one field of the rest of the file).
@@ -53,6 +54,11 @@ pub struct Dataset {
     pub targets: [Vec<f64>; 4],
     pub flight: Vec<u32>,
     pub step: Vec<u32>,
+    /// The detections behind each row (id and four pixel corners per marker),
+    /// when the dataset was simulated: what geometric estimators (`pose`) read
+    /// instead of the features. Not part of the CSV, so not of the SHA-256; a
+    /// dataset read from CSV has none.
+    pub observations: Option<Vec<Vec<Detection>>>,
 }
 
 /// Why a dataset file was refused.
@@ -212,7 +218,7 @@ impl Dataset {
         if flight.is_empty() {
             return Err(DatasetError::NoRows { path: p() });
         }
-        Ok(Dataset { feature_names, x: Matrix::from_vec(flight.len(), nf, data), targets, flight, step })
+        Ok(Dataset { feature_names, x: Matrix::from_vec(flight.len(), nf, data), targets, flight, step, observations: None })
     }
 }
 
@@ -334,6 +340,7 @@ mod tests {
             targets: [vec![1.5, 2.0], vec![3.25, 4.0], vec![1.0, 1.05], vec![359.5, 0.0]],
             flight: vec![0, 1],
             step: vec![3, 0],
+            observations: None,
         }
     }
 

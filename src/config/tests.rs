@@ -230,6 +230,18 @@ fn feature_protocol_target_output_rules() {
 }
 
 #[test]
+fn pnp_entry_rules() {
+    let e = parse_str("models:\n  - model: pnp\n  - model: pnp\n    name: level\n    max_tilt_deg: 10\n").unwrap();
+    assert!(e.models.iter().all(|m| m.params.is_geometric() && m.params.family() == "pnp"));
+    assert_eq!(e.models[1].params, crate::models::ModelParams::Pnp(crate::models::registry::PnpParams { max_tilt_deg: Some(10.0) }));
+    rejects("models:\n  - model: pnp\n    max_tilt_deg: 0\n", "models[0].max_tilt_deg", 3, "(0, 90]");
+    rejects("models:\n  - model: pnp\n    max_tilt_deg: 91\n", "models[0].max_tilt_deg", 3, "(0, 90]");
+    rejects("models:\n  - model: pnp\n    max_tilt_deg: .nan\n", "models[0].max_tilt_deg", 3, "");
+    rejects("models:\n  - model: pnp\n    n_neighbors: 3\n", "", 3, "max_tilt_deg");
+    rejects("models:\n  - model: pnpp\n", "models[0].model", 2, "adaboost, mlp, knn, random_forest, xgboost, pnp");
+}
+
+#[test]
 fn model_entry_rules() {
     rejects("models: []\n", "models", 1, "at least one model");
     rejects("models:\n  - name: a\n", "models[0].model", 2, "needs `model:`");

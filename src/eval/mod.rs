@@ -7,6 +7,7 @@
 //! (refusing a record of another layout version). Must not: read or write files
 //! (that is `report`), or touch test rows before predicting them.
 
+pub mod geometric;
 pub mod metrics;
 pub mod record;
 pub mod runner;

@@ -142,6 +142,10 @@ pub struct ModelResult {
     pub cv_mae_mean: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cv_mae_std: Option<f64>,
+    /// Geometric entries only: holdout test frames the estimator could not
+    /// solve (predicted as the training mean; `eval::geometric`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_fix: Option<usize>,
 }
 
 #[cfg(test)]

@@ -21,13 +21,14 @@
 
 use std::time::Instant;
 
+use super::geometric::{fallback, Fixes, Geometry, GeometryError};
 use super::metrics::{mean_std, Metrics};
 use super::record::{DatasetInfo, Environment, FoldResult, ModelResult, ProtocolInfo, RunRecord, RECORD_VERSION};
 use crate::angle::deg_from_sin_cos;
 use crate::config::{Experiment, Target, YawEncoding};
 use crate::dataset::Dataset;
 use crate::matrix::Matrix;
-use crate::models::ModelError;
+use crate::models::{ModelError, ModelParams};
 use crate::protocol::{plan, ProtocolError, Scaler, Split};
 use crate::rng::SeedTree;
 
@@ -47,6 +48,9 @@ pub enum EvalError {
     /// A model failed to fit or predict.
     #[error("model `{model}` on target `{target}` ({stage}): {source}")]
     Model { model: String, target: String, stage: String, source: ModelError },
+    /// A geometric entry (`model: pnp`) cannot run on this experiment.
+    #[error("{dataset}: model `{model}` (pnp): {source}")]
+    Geometric { dataset: String, model: String, source: GeometryError },
 }
 
 /// Test-row predictions of every target × model.
@@ -55,6 +59,9 @@ pub struct Predictions {
     /// Dataset row index of each test row, in split order.
     pub rows: Vec<usize>,
     pub by_target: Vec<TargetPredictions>,
+    /// Per test row, for simulated sources: markers in view, and the distance
+    /// (m) from the true position to the nearest one's centre (`geometric`).
+    pub context: Option<(Vec<usize>, Vec<f64>)>,
 }
 
 /// The test rows' truth and each model's predictions for one target.
@@ -156,6 +163,24 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         }
     }
 
+    // The geometric baseline's estimates: once per test set, shared by every target.
+    let geometric = exp.models.iter().find(|m| m.params.is_geometric());
+    let geometry = match (Geometry::new(exp, data), geometric) {
+        (Ok(g), _) => Some(g),
+        (Err(e), Some(m)) => return Err(EvalError::Geometric { dataset: source.clone(), model: m.name.clone(), source: e }),
+        (Err(_), None) => None,
+    };
+    // Per geometric entry: its estimates of the holdout test rows and of each fold's.
+    let mut fixes: Vec<(&str, Fixes, Vec<Fixes>)> = Vec::new();
+    if let Some(g) = &geometry {
+        for m in &exp.models {
+            if let ModelParams::Pnp(pp) = &m.params {
+                fixes.push((&m.name, g.estimate_rows(pp, &holdout.test_rows), folds.iter().map(|f| g.estimate_rows(pp, &f.test_rows)).collect()));
+            }
+        }
+    }
+    let context = geometry.as_ref().map(|g| g.context(data, &holdout.test_rows));
+
     let mut results = Vec::new();
     let mut by_target = Vec::new();
     for &t in &exp.targets {
@@ -168,6 +193,29 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         for m in &exp.models {
             let err = |stage: String| move |source: ModelError| EvalError::Model { model: m.name.clone(), target: t.name().into(), stage, source };
             on_fit(&format!("{} {} (holdout)", t.name(), m.name));
+            if let Some((_, hold, per_fold)) = fixes.iter().find(|f| f.0 == m.name) {
+                let (pred, no_fix) = hold.predictions(t, fallback(y, &holdout.train_rows, t));
+                let cv: Vec<FoldResult> = per_fold
+                    .iter()
+                    .zip(&folds)
+                    .enumerate()
+                    .map(|(k, (fx, f))| {
+                        let (fp, _) = fx.predictions(t, fallback(y, &f.train_rows, t));
+                        let ft = pick(y, &f.test_rows);
+                        FoldResult {
+                            fold: k,
+                            n_train: f.train_rows.len(),
+                            n_test: f.test_rows.len(),
+                            metrics: Metrics::compute(&ft, &fp, t.is_angle()),
+                            fit_s: 0.0,
+                            predict_s: fx.secs,
+                        }
+                    })
+                    .collect();
+                results.push(model_result(t, m, Metrics::compute(&truth, &pred, t.is_angle()), 0.0, hold.secs, cv, Some(no_fix)));
+                preds.push((m.name.clone(), pred));
+                continue;
+            }
             let (pred, fit_s, predict_s) =
                 fit_predict_target(m, &holdout, y, sin_cos.as_ref(), &|part| seeds.seed_u64(&format!("model/{}/{}/holdout{part}", m.name, t.name())))
                     .map_err(err("holdout".into()))?;
@@ -188,25 +236,7 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
                     predict_s: ps,
                 });
             }
-            let (r2s, maes): (Vec<f64>, Vec<f64>) = cv.iter().map(|f| (f.metrics.r2, f.metrics.mae)).unzip();
-            let has_cv = !cv.is_empty();
-            let (r2m, r2s_) = mean_std(&r2s);
-            let (maem, maes_) = mean_std(&maes);
-            results.push(ModelResult {
-                target: t.name().into(),
-                model: m.name.clone(),
-                family: m.params.family().into(),
-                label: m.params.label().into(),
-                params: m.params.params_json(),
-                holdout: metrics,
-                fit_s,
-                predict_s,
-                cv,
-                cv_r2_mean: has_cv.then_some(r2m),
-                cv_r2_std: has_cv.then_some(r2s_),
-                cv_mae_mean: has_cv.then_some(maem),
-                cv_mae_std: has_cv.then_some(maes_),
-            });
+            results.push(model_result(t, m, metrics, fit_s, predict_s, cv, None));
             preds.push((m.name.clone(), pred));
         }
         by_target.push(TargetPredictions { target: t, truth, models: preds });
@@ -230,7 +260,39 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         environment: Environment::current(),
         results,
     };
-    Ok(RunOutput { record, predictions: Predictions { rows: holdout.test_rows.clone(), by_target } })
+    Ok(RunOutput { record, predictions: Predictions { rows: holdout.test_rows.clone(), by_target, context } })
+}
+
+/// One target × model row of the record, with its CV summary.
+fn model_result(
+    t: Target,
+    m: &crate::models::ModelEntry,
+    holdout: Metrics,
+    fit_s: f64,
+    predict_s: f64,
+    cv: Vec<FoldResult>,
+    no_fix: Option<usize>,
+) -> ModelResult {
+    let (r2s, maes): (Vec<f64>, Vec<f64>) = cv.iter().map(|f| (f.metrics.r2, f.metrics.mae)).unzip();
+    let has_cv = !cv.is_empty();
+    let (r2m, r2s_) = mean_std(&r2s);
+    let (maem, maes_) = mean_std(&maes);
+    ModelResult {
+        target: t.name().into(),
+        model: m.name.clone(),
+        family: m.params.family().into(),
+        label: m.params.label().into(),
+        params: m.params.params_json(),
+        holdout,
+        fit_s,
+        predict_s,
+        cv,
+        cv_r2_mean: has_cv.then_some(r2m),
+        cv_r2_std: has_cv.then_some(r2s_),
+        cv_mae_mean: has_cv.then_some(maem),
+        cv_mae_std: has_cv.then_some(maes_),
+        no_fix,
+    }
 }
 
 /// Fit and predict one target: directly, or — given the target's sines and
@@ -277,7 +339,14 @@ mod tests {
         let x = Matrix::from_vec(n, 4, (0..n).flat_map(|i| [1.0, cx(i), 100.0 + i as f64, 50.0]).collect());
         let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
         let names = ["m0_present", "m0_cx", "m0_cy", "m0_area"].map(String::from).to_vec();
-        let d = Dataset { feature_names: names, x, targets: [t.clone(), t.clone(), t.clone(), t], flight: vec![0; n], step: (0..n as u32).collect() };
+        let d = Dataset {
+            feature_names: names,
+            x,
+            targets: [t.clone(), t.clone(), t.clone(), t],
+            flight: vec![0; n],
+            step: (0..n as u32).collect(),
+            observations: None,
+        };
         let info = DatasetInfo { source: "d.csv".into(), sha256: String::new(), rows: n, features: 4, simulation: None, load_s: 0.0 };
         (d, info)
     }
@@ -359,6 +428,35 @@ mod tests {
         let e = run(&exp, &d, info, &|_| {}).unwrap_err();
         assert!(matches!(e, EvalError::Protocol { err: ProtocolError::TooFewFlights { rows: 120, flights: 1 }, .. }), "{e:?}");
         assert!(e.to_string().starts_with("d.csv: 120 rows: `protocol.split` = \"by_flight\": 120 row(s) from 1 flight(s)"), "{e}");
+    }
+
+    #[test]
+    fn pnp_is_a_model_row_exact_on_exact_corners_and_refused_without_them() {
+        // Projected corners without pixel noise: PnP must give the true pose.
+        let exp = crate::config::parse(
+            "name: t\nseed: 5\nflights: {count: 8, samples: 120}\ncamera: {pixel_noise_px: 0}\nprotocol: {cv_folds: 2}\nmodels:\n  - model: pnp\n  - model: pnp\n    name: pnp_level\n    max_tilt_deg: 10\n",
+            std::path::Path::new("t.yaml"),
+        )
+        .unwrap();
+        let sim = crate::generate::simulate(&SeedTree::new(exp.seed), exp.sim().unwrap(), &exp.features, &|| {}).unwrap();
+        let info = DatasetInfo { source: "simulated".into(), sha256: String::new(), rows: 120, features: sim.dataset.x.cols(), simulation: None, load_s: 0.0 };
+        let out = run(&exp, &sim.dataset, info, &|_| {}).unwrap();
+        assert_eq!(out.record.results.len(), 8, "4 targets x 2 entries");
+        for r in &out.record.results {
+            assert_eq!((r.family.as_str(), r.fit_s, r.no_fix), ("pnp", 0.0, Some(0)), "{}", r.model);
+            let bound = if r.target == "yaw" { 1e-4 } else { 1e-6 };
+            assert!(r.holdout.mae < bound, "{} {}: MAE {}", r.model, r.target, r.holdout.mae);
+            assert!(r.cv.iter().all(|f| f.metrics.mae < bound), "{} {}", r.model, r.target);
+        }
+        // The context columns: every test frame saw a marker, at a plausible distance.
+        let (n, d) = out.predictions.context.as_ref().unwrap();
+        assert_eq!(n.len(), out.predictions.rows.len());
+        assert!(n.iter().all(|&k| k >= 1) && d.iter().all(|&m| m > 0.0 && m < 20.0), "{n:?} {d:?}");
+        // A dataset read from CSV has no corners: refused, naming the entry.
+        let (d, info) = dataset(40, |i| i as f64);
+        let e = run(&experiment("protocol: {cv_folds: 0}\nmodels: [{model: pnp}]\n"), &d, info, &|_| {}).unwrap_err();
+        assert!(matches!(e, EvalError::Geometric { source: GeometryError::NoObservations, .. }), "{e:?}");
+        assert!(e.to_string().starts_with("d.csv: model `pnp` (pnp): it needs each frame's detected marker corners"), "{e}");
     }
 
     #[test]

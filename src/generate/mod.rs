@@ -217,6 +217,7 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
     let mut data = vec![0.0; fc.samples * width];
     let mut targets: [Vec<f64>; 4] = Default::default();
     let (mut flight_col, mut step_col) = (Vec::with_capacity(fc.samples), Vec::with_capacity(fc.samples));
+    let mut observations = Vec::with_capacity(fc.samples);
     let mut contributing = 0;
     let mut markers_total = 0usize;
     let mut row = 0usize;
@@ -234,11 +235,19 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
             flight_col.push(i as u32);
             step_col.push(s.step);
             markers_total += s.dets.len();
+            observations.push(s.dets.clone());
             row += 1;
         }
     }
     debug_assert_eq!(row, fc.samples);
-    let dataset = Dataset { feature_names: enc.names(), x: Matrix::from_vec(fc.samples, width, data), targets, flight: flight_col, step: step_col };
+    let dataset = Dataset {
+        feature_names: enc.names(),
+        x: Matrix::from_vec(fc.samples, width, data),
+        targets,
+        flight: flight_col,
+        step: step_col,
+        observations: Some(observations),
+    };
     let stats = SimStats {
         flights: fc.count,
         flights_contributing: contributing,

@@ -59,6 +59,10 @@ macro_rules! families {
         #[derive(Debug, Clone, PartialEq)]
         pub enum ModelParams {
             $( $variant(<super::$module::$ty as Family>::Params), )*
+            /// The geometric baseline (`model: pnp`): no training and no
+            /// hyper-parameters; `eval` evaluates it from the detections with
+            /// `pose` (the marker map and intrinsics stay out of `models`).
+            Pnp(PnpParams),
         }
 
         /// Raw hyper-parameters of one `models:` entry, tagged by family (boxed:
@@ -66,12 +70,16 @@ macro_rules! families {
         #[derive(Debug)]
         pub enum RawParams {
             $( $variant(Box<<super::$module::$ty as Family>::Raw>), )*
+            Pnp(RawPnp),
         }
 
         /// Every family's YAML name, in the order the paper's tables list them.
         pub const FAMILIES: &[&str] = &[ $( <super::$module::$ty as Family>::NAME, )* ];
 
         fn raw_from_map<'de, M: MapAccess<'de>>(family: &str, map: M) -> Result<Option<RawParams>, M::Error> {
+            if family == PNP {
+                return Ok(Some(RawParams::Pnp(RawPnp::deserialize(de::value::MapAccessDeserializer::new(map))?)));
+            }
             $(
                 if family == <super::$module::$ty as Family>::NAME {
                     let raw = <<super::$module::$ty as Family>::Raw as Deserialize>::deserialize(
@@ -87,6 +95,7 @@ macro_rules! families {
             fn check(&self, ck: &Checker, key: &str) -> Result<ModelParams, ConfigError> {
                 match self {
                     $( RawParams::$variant(r) => <super::$module::$ty as Family>::check(r, ck, key).map(ModelParams::$variant), )*
+                    RawParams::Pnp(r) => r.check(ck, key).map(ModelParams::Pnp),
                 }
             }
         }
@@ -97,29 +106,30 @@ macro_rules! families {
                 $( if family == <super::$module::$ty as Family>::NAME {
                     return Some(ModelParams::$variant(Default::default()));
                 } )*
-                None
+                (family == PNP).then(|| ModelParams::Pnp(PnpParams::default()))
             }
 
             /// The YAML `model:` value.
             pub fn family(&self) -> &'static str {
-                match self { $( ModelParams::$variant(_) => <super::$module::$ty as Family>::NAME, )* }
+                match self { $( ModelParams::$variant(_) => <super::$module::$ty as Family>::NAME, )* ModelParams::Pnp(_) => PNP }
             }
 
             /// The paper's row label for this family.
             pub fn label(&self) -> &'static str {
-                match self { $( ModelParams::$variant(_) => <super::$module::$ty as Family>::LABEL, )* }
+                match self { $( ModelParams::$variant(_) => <super::$module::$ty as Family>::LABEL, )* ModelParams::Pnp(_) => "PnP (marker map)" }
             }
 
             /// The hyper-parameters as JSON (for run records).
             pub fn params_json(&self) -> serde_json::Value {
                 match self {
                     $( ModelParams::$variant(p) => serde_json::to_value(p).unwrap_or(serde_json::Value::Null), )*
+                    ModelParams::Pnp(p) => serde_json::to_value(p).unwrap_or(serde_json::Value::Null),
                 }
             }
 
             /// Fewest training rows a fit accepts, and the key that sets it (see [`Family::min_rows`]).
             pub fn min_rows(&self) -> (usize, Option<&'static str>) {
-                match self { $( ModelParams::$variant(p) => <super::$module::$ty as Family>::min_rows(p), )* }
+                match self { $( ModelParams::$variant(p) => <super::$module::$ty as Family>::min_rows(p), )* ModelParams::Pnp(_) => (0, None) }
             }
 
             /// Fit this model on `x`, `y` with `seed`.
@@ -128,6 +138,7 @@ macro_rules! families {
                     $( ModelParams::$variant(p) => {
                         <super::$module::$ty as Family>::fit(p, x, y, seed).map(|m| Box::new(m) as Box<dyn Regressor>)
                     } )*
+                    ModelParams::Pnp(_) => Err(ModelError::Backend { family: PNP, message: "a geometric estimator is never fitted; `eval` evaluates it from the detections".into() }),
                 }
             }
         }
@@ -141,6 +152,45 @@ families! {
     Knn => knn::Knn,
     RandomForest => random_forest::RandomForest,
     XgBoost => xgboost::XgBoost,
+}
+
+/// The geometric baseline's `model:` name (see [`ModelParams::Pnp`]).
+pub const PNP: &str = "pnp";
+
+/// Every `model:` value: the regressor families, then the geometric baseline.
+pub fn model_names() -> String {
+    FAMILIES.iter().chain(std::iter::once(&PNP)).copied().collect::<Vec<_>>().join(", ")
+}
+
+/// `model: pnp` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPnp {
+    max_tilt_deg: Option<Sp<f64>>,
+}
+
+/// The geometric baseline's settings.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct PnpParams {
+    /// Level-flight prior (`pose::estimate_level`): prefer the solution whose
+    /// drone pitch and roll are within this many degrees. Default: none — plain
+    /// PnP, as OpenCV's `solvePnP` (IPPE + Levenberg–Marquardt).
+    pub max_tilt_deg: Option<f64>,
+}
+
+impl RawPnp {
+    fn check(&self, ck: &Checker, key: &str) -> Result<PnpParams, ConfigError> {
+        let range = crate::check::Interval::new(crate::check::Bound::Excl(0.0), crate::check::Bound::Incl(90.0));
+        let max_tilt_deg = self.max_tilt_deg.as_ref().map(|v| ck.f64_value(&format!("{key}.max_tilt_deg"), v, range)).transpose()?;
+        Ok(PnpParams { max_tilt_deg })
+    }
+}
+
+impl ModelParams {
+    /// Whether this is the geometric baseline (evaluated, never fitted).
+    pub fn is_geometric(&self) -> bool {
+        matches!(self, ModelParams::Pnp(_))
+    }
 }
 
 /// One validated `models:` entry.
@@ -218,7 +268,7 @@ impl<'de> Deserialize<'de> for RawModelEntry {
             type Value = RawModelEntry;
 
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                write!(f, "a mapping with `model:` (one of: {}) and its hyper-parameters", FAMILIES.join(", "))
+                write!(f, "a mapping with `model:` (one of: {}) and its hyper-parameters", model_names())
             }
 
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RawModelEntry, A::Error> {
@@ -237,7 +287,7 @@ impl<'de> Deserialize<'de> for RawModelEntry {
                             let rest = Tap { key: Some(key), inner: map, name: &mut name };
                             return match raw_from_map(&family, rest)? {
                                 Some(params) => Ok(RawModelEntry { model, name, params: Some(params) }),
-                                None => Err(de::Error::custom(format!("unknown model family {family:?}: must be one of: {}", FAMILIES.join(", ")))),
+                                None => Err(de::Error::custom(format!("unknown model family {family:?}: must be one of: {}", model_names()))),
                             };
                         }
                     }
@@ -264,7 +314,7 @@ pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> 
         return Ok(FAMILIES.iter().filter_map(|f| ModelEntry::defaults(f)).collect());
     };
     if list.value.is_empty() {
-        return Err(ck.invalid("models", pos_of(list), "[]", format!("must list at least one model (families: {})", FAMILIES.join(", "))));
+        return Err(ck.invalid("models", pos_of(list), "[]", format!("must list at least one model (families: {})", model_names())));
     }
     let mut out: Vec<ModelEntry> = Vec::with_capacity(list.value.len());
     for (i, entry) in list.value.iter().enumerate() {
@@ -275,11 +325,11 @@ pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> 
                 &format!("{key}.model"),
                 pos_of(entry),
                 "(missing)",
-                format!("every models entry needs `model:`, one of: {}", FAMILIES.join(", ")),
+                format!("every models entry needs `model:`, one of: {}", model_names()),
             ));
         };
         let Some(params) = &e.params else {
-            return Err(ck.invalid(&format!("{key}.model"), pos_of(model), format!("{:?}", model.value), format!("must be one of: {}", FAMILIES.join(", "))));
+            return Err(ck.invalid(&format!("{key}.model"), pos_of(model), format!("{:?}", model.value), format!("must be one of: {}", model_names())));
         };
         let params = params.check(ck, &key)?;
         let name = match &e.name {

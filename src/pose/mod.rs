@@ -134,9 +134,25 @@ pub fn try_estimate(dets: &[Detection], map: &MarkerMap, cam: &Camera) -> Result
     try_estimate_with(dets, map, cam, LmOptions::default())
 }
 
+/// [`estimate`] with a level-flight prior: of the refined solutions, those
+/// whose drone pitch and roll are both within `max_tilt_deg` are preferred
+/// (the lowest reprojection error among them wins; if none is that level, the
+/// lowest overall). A multirotor knows its tilt from its IMU's gravity vector,
+/// and it resolves the planar ambiguity of a single small marker — IPPE's two
+/// solutions mirror the camera across the marker's normal, tilting the drone
+/// one way or the other by about twice the viewing angle. `None` = no prior
+/// (as [`estimate`], and OpenCV's `solvePnP`).
+pub fn estimate_level(dets: &[Detection], map: &MarkerMap, cam: &Camera, max_tilt_deg: Option<f64>) -> Option<PoseEstimate> {
+    solve(dets, map, cam, LmOptions::default(), max_tilt_deg).ok()
+}
+
 /// [`try_estimate`] with explicit refinement limits (`max_iters: 0` returns
 /// the best IPPE start unrefined).
 pub fn try_estimate_with(dets: &[Detection], map: &MarkerMap, cam: &Camera, opts: LmOptions) -> Result<PoseEstimate, PoseError> {
+    solve(dets, map, cam, opts, None)
+}
+
+fn solve(dets: &[Detection], map: &MarkerMap, cam: &Camera, opts: LmOptions, max_tilt_deg: Option<f64>) -> Result<PoseEstimate, PoseError> {
     let k = intrinsics(cam)?;
     let mut used: Vec<(&MapMarker, &[[f64; 2]; 4])> = Vec::with_capacity(dets.len());
     let mut first_bad = None;
@@ -163,16 +179,18 @@ pub fn try_estimate_with(dets: &[Detection], map: &MarkerMap, cam: &Camera, opts
     }
     let markers = used.len();
     starts.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let mut best: Option<(WorldPose, f64)> = None;
+    // Refined solutions as (level enough, cost, estimate); the prior only reorders them.
+    let mut best: Option<(bool, f64, PoseEstimate)> = None;
     for (start, _) in starts.into_iter().take(REFINED_STARTS) {
         if let Some((pose, c)) = refine::refine(&k, start, &corrs, opts) {
-            if best.as_ref().is_none_or(|b| c < b.1) {
-                best = Some((pose, c));
+            let est = drone_pose(cam, &pose, markers, (c / corrs.len() as f64).sqrt());
+            let level = max_tilt_deg.is_none_or(|m| est.pitch_deg.abs() <= m && est.roll_deg.abs() <= m);
+            if best.as_ref().is_none_or(|b| (level, -c) > (b.0, -b.1)) {
+                best = Some((level, c, est));
             }
         }
     }
-    let (pose, cost) = best.ok_or(PoseError::NoSolution { markers })?;
-    let est = drone_pose(cam, &pose, markers, (cost / corrs.len() as f64).sqrt());
+    let (_, _, est) = best.ok_or(PoseError::NoSolution { markers })?;
     let finite = [est.x_m, est.y_m, est.z_m, est.yaw_deg, est.pitch_deg, est.roll_deg, est.rms_px].iter().all(|v| v.is_finite());
     if finite {
         Ok(est)

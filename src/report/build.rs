@@ -27,7 +27,9 @@ pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
     // Column j → (target, None = truth | Some(model)).
     let mut cols: Vec<(Target, Option<String>)> = Vec::new();
     let mut current: Option<Target> = None;
-    for h in &header[3..] {
+    // The per-frame context columns (`files::CONTEXT_COLUMNS`) close the row; they are not predictions.
+    let end = header.iter().position(|h| super::files::CONTEXT_COLUMNS.contains(h)).unwrap_or(header.len());
+    for h in &header[3..end] {
         if let Some(t) = h.strip_suffix("_true").and_then(Target::from_name) {
             current = Some(t);
             cols.push((t, None));

@@ -14,7 +14,9 @@
 //! # `predictions.csv`
 //!
 //! One row per test row: `row` (dataset row index), `flight`, `step`, then per
-//! target `{t}_true` followed by `{t}_{model}` for each model.
+//! target `{t}_true` followed by `{t}_{model}` for each model; for simulated
+//! sources then `markers_in_view` (markers detected in the frame) and
+//! `nearest_marker_m` (true position to the nearest detected marker's centre).
 //!
 //! # Atomicity
 //!
@@ -30,6 +32,9 @@ use std::path::Path;
 use crate::dataset::Dataset;
 use crate::eval::{Predictions, RunRecord};
 use crate::io::write_dir_atomic;
+
+/// The per-frame context columns that end `predictions.csv` for simulated sources.
+pub const CONTEXT_COLUMNS: [&str; 2] = ["markers_in_view", "nearest_marker_m"];
 
 /// Columns of `metrics.csv`, in order.
 pub const METRICS_COLUMNS: [&str; 16] = [
@@ -94,6 +99,11 @@ pub fn predictions_csv(p: &Predictions, data: &Dataset) -> String {
             let _ = write!(s, ",{}_{}", tp.target.name(), name);
         }
     }
+    if p.context.is_some() {
+        for c in CONTEXT_COLUMNS {
+            let _ = write!(s, ",{c}");
+        }
+    }
     s.push('\n');
     for (i, &row) in p.rows.iter().enumerate() {
         let _ = write!(s, "{row},{},{}", data.flight[row], data.step[row]);
@@ -102,6 +112,9 @@ pub fn predictions_csv(p: &Predictions, data: &Dataset) -> String {
             for (_, pred) in &tp.models {
                 let _ = write!(s, ",{}", pred[i]);
             }
+        }
+        if let Some((n, d)) = &p.context {
+            let _ = write!(s, ",{},{}", n[i], d[i]);
         }
         s.push('\n');
     }
