@@ -71,6 +71,13 @@ models:
     name: xgboost_pre1
     max_depth: 3
     learning_rate: 0.1
+  # Beyond the paper: the geometric baseline, no training — PnP on the detected
+  # corners with the marker map (as OpenCV's solvePnP), and the same with a
+  # level-flight prior (pitch and roll within 10°, what the drone's IMU knows).
+  - model: pnp
+  - model: pnp
+    name: pnp_level
+    max_tilt_deg: 10
 outputs:
   dir: results
   predictions: true

@@ -65,6 +65,11 @@ models:
   - model: knn
   - model: random_forest
   - model: xgboost
+  # The geometric baseline on the detector's corners (see paper.yaml).
+  - model: pnp
+  - model: pnp
+    name: pnp_level
+    max_tilt_deg: 10
 outputs:
   dir: results
   predictions: true

@@ -98,6 +98,16 @@ fn detect(dir: &Path, files: &[&str]) -> std::process::Output {
     run_in(dir, &args)
 }
 
+/// Write `files` into `dir` and run `detect --json` on them, in that order.
+fn write_and_detect<'a>(dir: &Path, files: &'a [(&'a str, Vec<u8>)]) -> (Vec<&'a str>, std::process::Output) {
+    for (name, b) in files {
+        std::fs::write(dir.join(name), b).unwrap();
+    }
+    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
+    let out = detect(dir, &names);
+    (names, out)
+}
+
 /// Ids per image from `detect --json` output.
 fn ids(stdout: &[u8]) -> Vec<(String, Vec<u64>)> {
     text(stdout)
@@ -165,11 +175,7 @@ fn detect_finds_no_marker_in_noise_and_one_pixel_images() {
         ("one_pixel.jpg", encode(&DynamicImage::ImageLuma8(GrayImage::new(1, 1)), ImageFormat::Jpeg)),
         ("one_row_2000x1.png", encode(&DynamicImage::ImageLuma8(noise(5, 2000, 1)), ImageFormat::Png)),
     ];
-    for (name, b) in &files {
-        std::fs::write(tmp.path().join(name), b).unwrap();
-    }
-    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
-    let out = detect(tmp.path(), &names);
+    let (_, out) = write_and_detect(tmp.path(), &files);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let got = ids(&out.stdout);
     assert_eq!(got.len(), files.len(), "{got:?}");
@@ -192,11 +198,7 @@ fn detect_reads_16_bit_palette_and_jpeg_images() {
         ("grey.jpg", encode(&DynamicImage::ImageLuma8(g.clone()), ImageFormat::Jpeg)),
         ("rgba.png", encode(&DynamicImage::ImageRgba8(DynamicImage::ImageLuma8(g).to_rgba8()), ImageFormat::Png)),
     ];
-    for (name, b) in &files {
-        std::fs::write(tmp.path().join(name), b).unwrap();
-    }
-    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
-    let out = detect(tmp.path(), &names);
+    let (names, out) = write_and_detect(tmp.path(), &files);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let got = ids(&out.stdout);
     let want: Vec<(String, Vec<u64>)> = names.iter().map(|n| (n.to_string(), vec![42])).collect();

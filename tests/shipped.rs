@@ -60,3 +60,23 @@ fn paper_by_flight_is_paper_with_held_out_flights() {
     held_out.description = paper.description.clone();
     assert_eq!(held_out, paper, "every other key as in paper.yaml");
 }
+
+#[test]
+fn the_sin_cos_experiments_are_paper_on_yaw_learned_as_an_angle() {
+    use vfmbench::config::{Target, YawEncoding};
+    let paper = config::load(&root().join("experiments/paper.yaml")).unwrap();
+    for (file, split) in [("yaw_sin_cos", "paper.yaml"), ("yaw_sin_cos_by_flight", "paper_by_flight.yaml")] {
+        let base = config::load(&root().join("experiments").join(split)).unwrap();
+        let mut e = config::load(&root().join(format!("experiments/{file}.yaml"))).unwrap();
+        assert_eq!((e.name.as_str(), e.yaw_encoding, e.targets.as_slice()), (file, YawEncoding::SinCos, &[Target::Yaw][..]));
+        assert!(e.models.iter().all(|m| !m.params.is_geometric()), "{file}: the regressors only (PnP does not learn yaw)");
+        assert_eq!(e.models[..], base.models[..e.models.len()], "{file}: the paper's eight regressors");
+        assert_eq!(e.protocol, base.protocol, "{file}: the protocol of {split}");
+        // Everything else is paper.yaml's.
+        (e.name, e.yaw_encoding, e.targets, e.models, e.description) =
+            (paper.name.clone(), paper.yaw_encoding, paper.targets.clone(), paper.models.clone(), paper.description.clone());
+        e.protocol = paper.protocol.clone();
+        let p = &paper;
+        assert_eq!(&e, p, "{file}: every other key as in paper.yaml");
+    }
+}

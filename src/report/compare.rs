@@ -160,11 +160,24 @@ pub fn compare(rec: &RunRecord, tables: &[PublishedTable], tol: &Tolerances) -> 
 }
 
 /// Our "proposed method" row of Table 6: task dimensions from the world config,
-/// the smallest x or y MAE of any model in the run (cm), and that error (m)
+/// the smallest x or y MAE of any regressor in the run (cm), and that error (m)
 /// divided by the task area (m²). `None` without x and y results.
 pub fn table6_row(rec: &RunRecord) -> Option<(Table6Row, String)> {
+    table6_row_of(rec, false)
+}
+
+/// The same row for the geometric baseline (`model: pnp` entries), if the run has one.
+pub fn table6_pnp_row(rec: &RunRecord) -> Option<(Table6Row, String)> {
+    table6_row_of(rec, true)
+}
+
+fn table6_row_of(rec: &RunRecord, geometric: bool) -> Option<(Table6Row, String)> {
     let hall = rec.config.pointer("/source/simulate/world/hall_m").and_then(|v| v.as_array()).map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<_>>());
-    let best = rec.results.iter().filter(|r| r.target == "x" || r.target == "y").min_by(|a, b| a.holdout.mae.total_cmp(&b.holdout.mae))?;
+    let best = rec
+        .results
+        .iter()
+        .filter(|r| (r.target == "x" || r.target == "y") && (r.family == "pnp") == geometric)
+        .min_by(|a, b| a.holdout.mae.total_cmp(&b.holdout.mae))?;
     let (x, y, z) = match hall.as_deref() {
         Some([x, y, z]) => (Some(*x), Some(*y), Some(*z)),
         _ => (None, None, None),
@@ -172,7 +185,7 @@ pub fn table6_row(rec: &RunRecord) -> Option<(Table6Row, String)> {
     let area = x.zip(y).map_or(f64::NAN, |(a, b)| a * b);
     let row = Table6Row {
         reference: "vfmbench".into(),
-        method: "ArUco (simulated), best model".into(),
+        method: if geometric { "ArUco (simulated), PnP from the marker map".into() } else { "ArUco (simulated), best model".into() },
         x_m: x,
         y_m: y,
         z_m: z,

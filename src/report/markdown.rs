@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 
 use crate::eval::RunRecord;
 
-use super::compare::{table6_row, CellCheck, Comparison};
+use super::compare::{table6_pnp_row, table6_row, CellCheck, Comparison};
 use super::paper::Table6Row;
 
 pub(super) fn f(v: f64, d: usize) -> String {
@@ -234,6 +234,9 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
     }
     if let Some((r, which)) = table6_row(rec) {
         row(&format!("**vfmbench ({which})**"), &r, f(r.error_per_area, 6));
+    }
+    if let Some((r, which)) = table6_pnp_row(rec) {
+        row(&format!("**vfmbench PnP ({which})**"), &r, f(r.error_per_area, 6));
     }
     s.push('\n');
     if !plots.is_empty() {
