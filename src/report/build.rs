@@ -1,5 +1,6 @@
 //! `vfmbench report` and `vfmbench verify`: read a run folder, compare it with
-//! the published tables, write `report.md`, `report.csv` and `plots/`.
+//! the published tables, write `report.md`, `report.csv` and `plots/` (with
+//! held-out flights also the route section and figures of `routes`).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -147,6 +148,19 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
         files.push(("plots/r2_vs_paper.svg".into(), bars.svg.into_bytes()));
     }
     let mut md = report_md(&rec, &cmp, &table6()?, &figures);
+    // Held-out flights only: route statistics and figures (nothing for a random split).
+    if super::routes::applies(&rec) {
+        let text = if preds_path.exists() {
+            Some(std::fs::read_to_string(&preds_path).map_err(|e| format!("{}: cannot read: {e}", preds_path.display()))?)
+        } else {
+            None
+        };
+        let (record_file, preds_file) = (dir.join("run.json").display().to_string(), preds_path.display().to_string());
+        if let Some(out) = super::routes::routes_section(&rec, &record_file, text.as_deref().map(|t| (t, preds_file.as_str()))).map_err(|e| e.to_string())? {
+            md.push_str(&out.markdown);
+            files.extend(out.files);
+        }
+    }
     if let Some((o, name)) = &other {
         md.push_str(&super::versus::baseline_section(&rec, o, name));
     }

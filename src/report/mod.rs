@@ -13,6 +13,8 @@ pub mod files;
 pub mod markdown;
 pub mod paper;
 pub mod plots;
+pub mod route_plots;
+pub mod routes;
 pub mod versus;
 
 pub use files::{metrics_csv, predictions_csv, read_record, write_run, METRICS_COLUMNS};

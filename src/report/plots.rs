@@ -1,6 +1,8 @@
 //! Figures, as PNG and SVG (plotters): predicted vs actual with the fitted
 //! regression line — the counterparts of the paper's Figures 7–10 — and a bar
-//! chart of R², ours vs published.
+//! chart of R², ours vs published; and the renderer (`render`, `Plot`) the
+//! route figures (`route_plots`) draw through, so every figure shares one font
+//! set-up and encoder.
 //!
 //! Text is drawn with the bundled DejaVu Sans (`assets/fonts`, Bitstream Vera
 //! licence) through plotters' pure-Rust `ab_glyph` backend, so no system font or
@@ -38,15 +40,15 @@ pub struct Figure {
     pub svg: String,
 }
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+pub(super) type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// Something that can draw itself on any plotters backend.
-trait Plot {
+pub(super) trait Plot {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
 }
 
 /// Draw `plot` to a PNG (via an RGB buffer and `image`) and to an SVG string.
-fn render(width: u32, height: u32, plot: &impl Plot) -> Result<Figure, String> {
+pub(super) fn render(width: u32, height: u32, plot: &impl Plot) -> Result<Figure, String> {
     register_font();
     let mut buf = vec![0u8; (width * height * 3) as usize];
     {
