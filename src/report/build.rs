@@ -25,22 +25,27 @@ pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
     if header.len() < 4 || header[..3] != ["row", "flight", "step"] {
         return Err(format!("{}: not a vfmbench predictions file (header must start row,flight,step)", path.display()));
     }
-    // Column j → (target, None = truth | Some(model)).
-    let mut cols: Vec<(Target, Option<String>)> = Vec::new();
+    // Column j → (target, None = truth | Some(model)), or None for a per-frame
+    // column that is no prediction (`routes` reads those by name).
+    let mut cols: Vec<Option<(Target, Option<String>)>> = Vec::new();
     let mut current: Option<Target> = None;
     for h in &header[3..] {
+        if [super::routes::IN_VIEW_COLUMN, super::routes::NEAREST_COLUMN].contains(h) {
+            cols.push(None);
+            continue;
+        }
         if let Some(t) = h.strip_suffix("_true").and_then(Target::from_name) {
             current = Some(t);
-            cols.push((t, None));
+            cols.push(Some((t, None)));
             continue;
         }
         let t = current.ok_or_else(|| format!("{}: column `{h}` before any `<target>_true`", path.display()))?;
         let model =
             h.strip_prefix(&format!("{}_", t.name())).ok_or_else(|| format!("{}: column `{h}` does not belong to target {}", path.display(), t.name()))?;
-        cols.push((t, Some(model.to_string())));
+        cols.push(Some((t, Some(model.to_string()))));
     }
     let mut out: ReadPredictions = BTreeMap::new();
-    for (t, m) in &cols {
+    for (t, m) in cols.iter().flatten() {
         let e = out.entry(*t).or_default();
         if let Some(m) = m {
             e.1.push((m.clone(), Vec::new()));
@@ -52,7 +57,8 @@ pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
             return Err(format!("{}:{}: expected {} fields, found {}", path.display(), i + 2, header.len(), f.len()));
         }
         let mut model_idx: BTreeMap<Target, usize> = BTreeMap::new();
-        for (j, (t, m)) in cols.iter().enumerate() {
+        for (j, col) in cols.iter().enumerate() {
+            let Some((t, m)) = col else { continue };
             let v: f64 = f[j + 3].parse().map_err(|_| format!("{}:{}: `{}` is not a number", path.display(), i + 2, f[j + 3]))?;
             let e = out.get_mut(t).expect("created above");
             match m {
