@@ -183,3 +183,79 @@ fn report_sets_held_out_flights_beside_the_random_split() {
     let md = std::fs::read_to_string(random.join("report.md")).unwrap();
     assert!(md.contains("## This run beside `rep`") && md.contains("| R² here | R² there |"), "{md}");
 }
+
+/// Insert column `name` before column `before` (or at the end), its value per row from `value(row fields by header)`.
+fn add_column(csv: &str, name: &str, before: Option<&str>, value: impl Fn(&Csv, &[String]) -> String) -> String {
+    let parsed = Csv::parse(csv);
+    let at = before.map_or(parsed.header.len(), |b| parsed.col(b));
+    let mut header = parsed.header.clone();
+    header.insert(at, name.to_string());
+    let mut out = header.join(",") + "\n";
+    for r in &parsed.rows {
+        let mut f = r.clone();
+        f.insert(at, value(&parsed, r));
+        out.push_str(&(f.join(",") + "\n"));
+    }
+    out
+}
+
+#[test]
+fn report_evaluates_held_out_routes_on_the_floor_plan() {
+    let tmp = tempfile::tempdir().unwrap();
+    let random = smoke_run(tmp.path());
+    let md = std::fs::read_to_string(random.join("report.md")).unwrap();
+    assert!(!md.contains("Routes (held-out flights)"), "a random split has no route section");
+    assert!(!random.join("plots/routes_1.png").exists());
+    let yaml = "name: rt\nseed: 3\nflights: {count: 20, samples: 400}\nprotocol: {cv_folds: 0, split: by_flight}\ntargets: [x, y]\nmodels:\n  - model: knn\n  - model: knn\n    name: knn_far\n    n_neighbors: 40\n";
+    std::fs::write(tmp.path().join("rt.yaml"), yaml).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "rt.yaml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let run = tmp.path().join("results/rt");
+    let md = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(md.contains("## Routes (held-out flights)") && md.contains("| route (flight) | frames |") && md.contains("| **all test frames** |"), "{md}");
+    assert!(md.contains("the candidates' medians: `knn` ") && md.contains("This run has no `pnp` entry."), "{md}");
+    assert!(md.contains("Skipped: `predictions.csv` has no `nearest_marker_m` column") && md.contains("no `markers_in_view` column"), "{md}");
+    assert!(md.contains("The warehouse is rebuilt from `run.json`") && md.contains("![routes 1](plots/routes_1.png)"), "{md}");
+    let png = image::open(run.join("plots/routes_1.png")).unwrap();
+    assert!(png.width() >= 1000 && png.height() > png.width(), "portrait panels of the 10 × 15 m hall");
+    let svg = std::fs::read_to_string(run.join("plots/routes_1.svg")).unwrap();
+    assert!(svg.contains("true path") && svg.contains("fill=\"#C81E1E\">\n26\n</text>") && svg.contains("flight "), "legend, marker ids, panel titles");
+    assert!(!run.join("plots/routes_error_vs_nearest.png").exists());
+
+    // A run with the per-frame columns and a `pnp` entry (exact here): both error-vs plots, pnp beside the best regressor.
+    let preds = std::fs::read_to_string(run.join("predictions.csv")).unwrap();
+    let preds = add_column(&preds, "x_pnp", Some("y_true"), |c, r| r[c.col("x_true")].clone());
+    let preds = add_column(&preds, "y_pnp", None, |c, r| r[c.col("y_true")].clone());
+    let preds = add_column(&preds, "markers_in_view", None, |c, r| (1 + r[c.col("step")].parse::<u32>().unwrap() % 3).to_string());
+    let preds = add_column(&preds, "nearest_marker_m", None, |c, r| format!("{}", 0.5 + r[c.col("step")].parse::<f64>().unwrap() * 0.1));
+    std::fs::write(run.join("predictions.csv"), preds).unwrap();
+    let path = run.join("run.json");
+    let mut rec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let results = rec["results"].as_array_mut().unwrap();
+    for t in ["y", "x"] {
+        let mut e = results.iter().find(|r| r["target"] == t).unwrap().clone();
+        e["model"] = "pnp".into();
+        e["family"] = "pnp".into();
+        e["label"] = "PnP".into();
+        let at = results.iter().rposition(|r| r["target"] == t).unwrap() + 1;
+        results.insert(at, e);
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&rec).unwrap()).unwrap();
+    let out = run_in(tmp.path(), &["report", "results/rt"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(!md.contains("This run has no `pnp` entry") && md.contains("`pnp` median | `pnp` p95 | `pnp` max |"), "{md}");
+    assert!(md.contains("| 0.000 | 0.000 | 0.000 |"), "pnp is exact in this doctored run: {md}");
+    assert!(!md.contains("candidates' medians: `knn` 0.000") && !md.contains("`pnp` 0.000 m,"), "pnp is no candidate: {md}");
+    assert!(
+        md.contains("### Error vs distance to the nearest visible marker\n\n| nearest_marker_m | frames |") && md.contains("| markers_in_view | frames |"),
+        "{md}"
+    );
+    assert!(!md.contains("Skipped:"), "{md}");
+    for f in
+        ["plots/routes_error_vs_nearest.png", "plots/routes_error_vs_nearest.svg", "plots/routes_error_vs_in_view.png", "plots/routes_error_vs_in_view.svg"]
+    {
+        assert!(std::fs::metadata(run.join(f)).is_ok_and(|m| m.len() > 1000), "{f}");
+    }
+    assert!(std::fs::read_to_string(run.join("plots/routes_error_vs_in_view.svg")).unwrap().contains("pnp p95"));
+}

@@ -78,7 +78,10 @@ fn panel_area(plan: Option<&FloorPlan>, truth: &[[f64; 2]]) -> ([f64; 2], [f64; 
                 ([0.0, 1.0], [0.0, 1.0])
             } else {
                 let fold = |k: usize, f: fn(f64, f64) -> f64, init: f64| pts.iter().map(|p| p[k]).fold(init, f);
-                ([fold(0, f64::min, f64::INFINITY), fold(0, f64::max, f64::NEG_INFINITY)], [fold(1, f64::min, f64::INFINITY), fold(1, f64::max, f64::NEG_INFINITY)])
+                (
+                    [fold(0, f64::min, f64::INFINITY), fold(0, f64::max, f64::NEG_INFINITY)],
+                    [fold(1, f64::min, f64::INFINITY), fold(1, f64::max, f64::NEG_INFINITY)],
+                )
             }
         }
     };
@@ -122,7 +125,14 @@ fn draw_route<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, plan: Option<&F
         .x_label_area_size(36)
         .y_label_area_size(44)
         .build_cartesian_2d(x[0]..x[1], y[0]..y[1])?;
-    chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").label_style(("sans-serif", 13)).axis_desc_style(("sans-serif", 14)).light_line_style(RGBColor(240, 240, 240)).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()?;
     if let Some(p) = plan {
         chart.draw_series(p.racks.iter().map(|r| Polygon::new(r.iter().map(|c| (c[0], c[1])).collect::<Vec<_>>(), RACK_GREY.filled())))?;
         chart.draw_series(std::iter::once(Rectangle::new([(0.0, 0.0), (p.hall[0], p.hall[1])], BLACK.stroke_width(2))))?;
@@ -212,7 +222,17 @@ impl Plot for ErrorVs<'_> {
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)?;
         let counts = self.counts;
-        let x_fmt = move |v: &f64| if counts { if (v - v.round()).abs() < 1e-9 { format!("{}", v.round()) } else { String::new() } } else { format!("{v:.1}") };
+        let x_fmt = move |v: &f64| {
+            if counts {
+                if (v - v.round()).abs() < 1e-9 {
+                    format!("{}", v.round())
+                } else {
+                    String::new()
+                }
+            } else {
+                format!("{v:.1}")
+            }
+        };
         chart
             .configure_mesh()
             .x_desc(self.axis)

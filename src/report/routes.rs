@@ -140,7 +140,9 @@ impl RouteTable {
                 return Err(err(ln, format!("expected {} fields, found {}", header.len(), fields.len())));
             }
             let num = |j: usize| fields[j].parse::<f64>().map_err(|_| err(ln, format!("column `{}`: `{}` is not a number", header[j], fields[j])));
-            let int = |j: usize| fields[j].parse::<u32>().map_err(|_| err(ln, format!("column `{}`: `{}` is not an integer in [0, {}]", header[j], fields[j], u32::MAX)));
+            let int = |j: usize| {
+                fields[j].parse::<u32>().map_err(|_| err(ln, format!("column `{}`: `{}` is not an integer in [0, {}]", header[j], fields[j], u32::MAX)))
+            };
             t.flight.push(int(c_flight)?);
             t.step.push(int(c_step)?);
             t.truth_xy.push([num(c_x)?, num(c_y)?]);
@@ -253,10 +255,11 @@ pub fn chosen_models(t: &RouteTable) -> (Vec<usize>, Vec<(String, f64)>) {
     (chosen, medians.into_iter().map(|(i, m)| (t.models[i].name.clone(), m)).collect())
 }
 
-/// The warehouse a simulated run flew in, rebuilt from its record; `None` for
-/// a `dataset:` source. `file` names `run.json` in errors.
-pub fn world_from_record(rec: &RunRecord, file: &str) -> Result<Option<Warehouse>, RouteError> {
-    let Some(section) = rec.config.pointer("/source/simulate/world") else { return Ok(None) };
+/// The warehouse a simulated run flew in, rebuilt from its record's validated
+/// experiment `config` and `seed`; `None` for a `dataset:` source. `file`
+/// names `run.json` in errors.
+pub fn world_from_record(config: &serde_json::Value, seed: u64, file: &str) -> Result<Option<Warehouse>, RouteError> {
+    let Some(section) = config.pointer("/source/simulate/world") else { return Ok(None) };
     let werr = |msg: String| RouteError::World { file: file.to_string(), msg };
     // The recorded section has the raw section's keys; JSON is YAML, so the
     // world checker reads it as it reads an experiment file.
@@ -264,7 +267,7 @@ pub fn world_from_record(rec: &RunRecord, file: &str) -> Result<Option<Warehouse
     let raw: RawWorld = serde_saphyr::from_str_with_options(&src, crate::config::yaml_options()).map_err(|e| werr(e.to_string()))?;
     let cfg: WorldConfig = check_world(Some(&raw), &Checker::new(Path::new(file), &src)).map_err(|e| werr(e.kind_message()))?;
     crate::sim::world::check_layout(&cfg).map_err(werr)?;
-    Warehouse::build(&cfg, &mut SeedTree::new(rec.seed).stream("sim/world")).map(Some).map_err(werr)
+    Warehouse::build(&cfg, &mut SeedTree::new(seed).stream("sim/world")).map(Some).map_err(werr)
 }
 
 /// The floor plan of a warehouse: hall, rack footprints, marker centres and ids.
@@ -275,7 +278,12 @@ pub fn floor_plan(w: &Warehouse) -> FloorPlan {
         .map(|r| {
             let (u, n) = (r.right() * (r.width_m / 2.0), r.normal() * (r.depth_m / 2.0));
             let c = r.center_xy;
-            [[c[0] - u.x - n.x, c[1] - u.y - n.y], [c[0] + u.x - n.x, c[1] + u.y - n.y], [c[0] + u.x + n.x, c[1] + u.y + n.y], [c[0] - u.x + n.x, c[1] - u.y + n.y]]
+            [
+                [c[0] - u.x - n.x, c[1] - u.y - n.y],
+                [c[0] + u.x - n.x, c[1] + u.y - n.y],
+                [c[0] + u.x + n.x, c[1] + u.y + n.y],
+                [c[0] - u.x + n.x, c[1] - u.y + n.y],
+            ]
         })
         .collect();
     let markers = w.markers.iter().map(|m| (m.id, [m.center.x, m.center.y], [m.normal.x, m.normal.y])).collect();
@@ -316,9 +324,7 @@ fn count_bins(c: &[u32]) -> Vec<Bin> {
     for (i, &v) in c.iter().enumerate() {
         bins.entry(v.min(IN_VIEW_CAP)).or_default().push(i);
     }
-    bins.into_iter()
-        .map(|(k, frames)| Bin { label: if k == IN_VIEW_CAP { format!("≥ {k}") } else { k.to_string() }, at: f64::from(k), frames })
-        .collect()
+    bins.into_iter().map(|(k, frames)| Bin { label: if k == IN_VIEW_CAP { format!("≥ {k}") } else { k.to_string() }, at: f64::from(k), frames }).collect()
 }
 
 /// What the section adds to the report.
@@ -363,7 +369,7 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
         }
     }
     let table = RouteTable::parse(text, preds_file, &models)?;
-    let world = world_from_record(rec, record_file)?;
+    let world = world_from_record(&rec.config, rec.seed, record_file)?;
     let routes = table.routes();
     let (chosen, medians) = chosen_models(&table);
     let _ = writeln!(
@@ -377,7 +383,11 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
         let _ = writeln!(s, "Models: no regressor predicts both x and y in this run.");
     } else {
         let list: Vec<String> = medians.iter().map(|(m, v)| format!("`{m}` {} m", f(*v, 3))).collect();
-        let _ = writeln!(s, "Models: the best regressor — {rule}; the candidates' medians: {} — and the geometric baseline (family `pnp`) when the run has one.", list.join(", "));
+        let _ = writeln!(
+            s,
+            "Models: the best regressor — {rule}; the candidates' medians: {} — and the geometric baseline (family `pnp`) when the run has one.",
+            list.join(", ")
+        );
     }
     if !table.models.iter().any(|m| m.family == PNP_FAMILY) {
         let _ = writeln!(s, "This run has no `pnp` entry.");
@@ -426,7 +436,12 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
         let _ = writeln!(s, "The table lists the first {ROUTES_IN_TABLE} of the {} routes by flight id; the last row pools every test frame.\n", routes.len());
     }
     if !pooled_notes.is_empty() {
-        let _ = writeln!(s, "Frames left out (non-finite prediction): {}{}.\n", pooled_notes.join(", "), if notes.is_empty() { String::new() } else { format!(" ({})", notes.join("; ")) });
+        let _ = writeln!(
+            s,
+            "Frames left out (non-finite prediction): {}{}.\n",
+            pooled_notes.join(", "),
+            if notes.is_empty() { String::new() } else { format!(" ({})", notes.join("; ")) }
+        );
     }
     // Per-route spread, and the 3-D error when z is a target.
     let per_route: Vec<String> = shown
@@ -483,7 +498,13 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
 
     // Error against the nearest marker's distance and the number of markers in view.
     let vs: [(&str, &str, Option<Vec<Bin>>, &str, &str); 2] = [
-        ("nearest", "Error vs distance to the nearest visible marker", table.nearest_m.as_deref().map(distance_bins), NEAREST_COLUMN, "distance to the nearest detected marker (m)"),
+        (
+            "nearest",
+            "Error vs distance to the nearest visible marker",
+            table.nearest_m.as_deref().map(distance_bins),
+            NEAREST_COLUMN,
+            "distance to the nearest detected marker (m)",
+        ),
         ("in_view", "Error vs number of markers in view", table.in_view.as_deref().map(count_bins), IN_VIEW_COLUMN, "markers in view"),
     ];
     for (key, title, bins, column, axis) in vs {
@@ -501,7 +522,8 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
             s.push_str("---:|---:|");
         }
         s.push('\n');
-        let mut series: Vec<BinnedSeries> = shown.iter().map(|m| BinnedSeries { model: m.name.clone(), at: Vec::new(), median: Vec::new(), p95: Vec::new() }).collect();
+        let mut series: Vec<BinnedSeries> =
+            shown.iter().map(|m| BinnedSeries { model: m.name.clone(), at: Vec::new(), median: Vec::new(), p95: Vec::new() }).collect();
         for b in &bins {
             let _ = write!(s, "| {} | {} |", b.label, b.frames.len());
             for (e, ser) in errors.iter().zip(series.iter_mut()) {
@@ -522,4 +544,190 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
         files.push((format!("{stem}.svg"), fig.svg.into_bytes()));
     }
     Ok(Some(RoutesOutput { markdown: s, files }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn models() -> Vec<(String, String)> {
+        [("reg_a", "knn"), ("reg_b", "random_forest"), ("pnp", "pnp")].iter().map(|(n, f)| (n.to_string(), f.to_string())).collect()
+    }
+
+    /// Two routes. Flight 7 (file order = step order): `reg_a` errors 0, 1, 2,
+    /// 3, 10 along x. Flight 2 (steps 3, 1, 2, 0 in the file): `reg_a` errors
+    /// 5 (dx 3, dy 4), 1, 2, 3. `reg_b` is 1 m further off in x everywhere;
+    /// `pnp` is exact. The per-frame columns sit between the targets and the
+    /// models are out of order: columns are found by name.
+    const TABLE: &str = "\
+row,flight,step,markers_in_view,x_true,x_reg_b,x_pnp,x_reg_a,y_true,y_reg_a,y_reg_b,y_pnp,nearest_marker_m
+0,7,0,1,1,2,1,1,1,1,1,1,0.2
+1,7,1,1,1,3,1,2,1,1,1,1,0.7
+2,7,2,2,1,4,1,3,1,1,1,1,1.2
+3,7,3,2,1,5,1,4,1,1,1,1,1.3
+4,7,4,9,1,12,1,11,1,1,1,1,NaN
+5,2,3,1,0,4,0,3,0,4,4,0,2.0
+6,2,1,1,0,2,0,1,0,0,0,0,0.1
+7,2,2,3,0,3,0,2,0,0,0,0,0.3
+8,2,0,1,0,4,0,3,0,0,0,0,0.4
+";
+
+    fn table() -> RouteTable {
+        RouteTable::parse(TABLE, "p.csv", &models()).unwrap()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    #[test]
+    fn per_route_statistics_match_the_hand_computed_ones() {
+        let t = table();
+        let routes = t.routes();
+        assert_eq!(routes.keys().copied().collect::<Vec<_>>(), [2, 7], "routes by flight id");
+        assert_eq!(routes[&2], [8, 6, 7, 5], "frames in step order");
+        let e = t.horizontal_errors(&t.models[0]);
+        assert_eq!(t.models[0].name, "reg_a", "models in experiment order, whatever the columns' order");
+        let st = |fl: u32| ErrorStats::of(routes[&fl].iter().map(|&i| e[i]));
+        // Flight 7: sorted 0, 1, 2, 3, 10 → median 2; p95 at rank 3.8 = 3 + 0.8·7; max 10.
+        let s7 = st(7);
+        assert!(close(s7.median, 2.0) && close(s7.p95, 8.6) && close(s7.max, 10.0) && s7.n == 5 && s7.non_finite == 0, "{s7:?}");
+        // Flight 2: sorted 1, 2, 3, 5 → median 2.5; p95 at rank 2.85 = 3 + 0.85·2; max 5 (the 3-4-5 frame).
+        let s2 = st(2);
+        assert!(close(s2.median, 2.5) && close(s2.p95, 4.7) && close(s2.max, 5.0), "{s2:?}");
+        // All nine frames: 0 1 1 2 2 3 3 5 10 → median 2, p95 at rank 7.6 = 5 + 0.6·5.
+        let all = ErrorStats::of(e.iter().copied());
+        assert!(close(all.median, 2.0) && close(all.p95, 8.0) && close(all.max, 10.0), "{all:?}");
+        assert!(t.truth_z.is_none() && t.spatial_errors(&t.models[0]).is_none(), "no z target: no 3-D error");
+        // Non-finite errors are counted, not used.
+        let s = ErrorStats::of([1.0, f64::NAN, 3.0, f64::INFINITY]);
+        assert!(s.n == 2 && s.non_finite == 2 && close(s.median, 2.0) && close(s.max, 3.0), "{s:?}");
+        let none = ErrorStats::of([]);
+        assert!(none.n == 0 && none.median.is_nan() && none.max.is_nan());
+        assert!(close(quantile(&[4.0], 0.95), 4.0));
+    }
+
+    #[test]
+    fn the_best_regressor_has_the_lowest_median_and_is_never_pnp() {
+        let t = table();
+        let (chosen, medians) = chosen_models(&t);
+        // reg_b's errors are reg_a's + 1 m in x (except the 3-4-5 frame): its median is higher.
+        let names: Vec<&str> = chosen.iter().map(|&i| t.models[i].name.as_str()).collect();
+        assert_eq!(names, ["reg_a", "pnp"], "pnp (exact here) is shown beside the best regressor, never chosen as it");
+        assert_eq!(medians.iter().map(|m| m.0.as_str()).collect::<Vec<_>>(), ["reg_a", "reg_b"], "the candidates, in experiment order");
+        assert!(close(medians[0].1, 2.0) && close(medians[1].1, 3.0), "{medians:?}");
+        // A tie goes to the first in the experiment's order; a model with no finite error is no candidate.
+        let mut tie = t.clone();
+        tie.models[0].xy = tie.models[1].xy.clone();
+        let (chosen, _) = chosen_models(&tie);
+        assert_eq!(tie.models[chosen[0]].name, "reg_a");
+        tie.models.swap(0, 1);
+        assert_eq!(tie.models[chosen_models(&tie).0[0]].name, "reg_b", "the first of equals, whichever it is");
+        let mut nan = t.clone();
+        nan.models[0].xy.iter_mut().for_each(|p| p[0] = f64::NAN);
+        assert_eq!(nan.models[chosen_models(&nan).0[0]].name, "reg_b");
+        // Without a pnp entry only the best regressor is shown; with no regressor only pnp.
+        let only: Vec<(String, String)> = models().into_iter().take(2).collect();
+        let t2 = RouteTable::parse(TABLE, "p.csv", &only).unwrap();
+        assert_eq!(chosen_models(&t2).0, [0]);
+        let t3 = RouteTable::parse(TABLE, "p.csv", &models()[2..]).unwrap();
+        assert_eq!(chosen_models(&t3).0, [0]);
+    }
+
+    #[test]
+    fn columns_are_read_by_name_and_the_per_frame_ones_are_optional() {
+        let t = table();
+        assert_eq!(t.in_view.as_deref(), Some(&[1, 1, 2, 2, 9, 1, 1, 3, 1][..]));
+        assert!(t.nearest_m.as_ref().is_some_and(|d| d[4].is_nan() && d[0] == 0.2));
+        // An older file without the two per-frame columns.
+        let old: String = TABLE
+            .lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                [&f[..3], &f[4..12]].concat().join(",") + "\n"
+            })
+            .collect();
+        let t2 = RouteTable::parse(&old, "p.csv", &models()).unwrap();
+        assert!(t2.in_view.is_none() && t2.nearest_m.is_none());
+        assert_eq!((t2.truth_xy.clone(), t2.models.clone()), (t.truth_xy.clone(), t.models.clone()));
+        // Bins: 0.5 m wide; the NaN distance is left out; counts of 6 or more share one bin.
+        let d = distance_bins(t.nearest_m.as_deref().unwrap());
+        assert_eq!(
+            d.iter().map(|b| (b.label.as_str(), b.frames.clone())).collect::<Vec<_>>(),
+            [("0.0–0.5", vec![0, 6, 7, 8]), ("0.5–1.0", vec![1]), ("1.0–1.5", vec![2, 3]), ("2.0–2.5", vec![5])]
+        );
+        let c = count_bins(t.in_view.as_deref().unwrap());
+        assert_eq!(c.iter().map(|b| b.label.as_str()).collect::<Vec<_>>(), ["1", "2", "3", "≥ 6"]);
+        assert_eq!(distance_bins(&[100.0, 0.0])[1].label, "100.0–105.0", "wide distances get wider bins (≤ 21)");
+    }
+
+    #[test]
+    fn malformed_tables_name_the_file_line_and_column() {
+        for (body, want) in [
+            ("", "p.csv:1: empty file"),
+            ("row,flight,step,x_true,x_true\n", "p.csv:1: column `x_true` appears twice"),
+            ("row,flight,step,x_true,y_true\n", "p.csv:1: no column `x_reg_a`"),
+            ("row,step,x_true,y_true\n", "p.csv:1: no column `flight`"),
+        ] {
+            let e = RouteTable::parse(body, "p.csv", &models()).unwrap_err().to_string();
+            assert!(e.contains(want), "{body:?}: {e}");
+        }
+        let cut: String = TABLE.lines().take(3).collect::<Vec<_>>().join("\n") + "\n1,7\n";
+        assert!(RouteTable::parse(&cut, "p.csv", &models()).unwrap_err().to_string().contains("p.csv:4: expected 13 fields, found 2"));
+        let bad = TABLE.replace("4,7,4,9,1,12", "4,7,4,-9,1,12");
+        let e = RouteTable::parse(&bad, "p.csv", &models()).unwrap_err().to_string();
+        assert!(e.contains("p.csv:6: column `markers_in_view`: `-9` is not an integer"), "{e}");
+        let bad = TABLE.replace("5,2,3,1,0,4", "5,2,3,1,zero,4");
+        assert!(RouteTable::parse(&bad, "p.csv", &models()).unwrap_err().to_string().contains("p.csv:7: column `x_true`: `zero` is not a number"));
+    }
+
+    fn experiment(yaml: &str) -> crate::config::Experiment {
+        crate::config::parse(yaml, Path::new("t.yaml")).unwrap()
+    }
+
+    #[test]
+    fn the_world_rebuilt_from_a_record_is_the_simulated_one() {
+        let yaml = "name: w\nseed: 77\nworld: {island_faces: x, rack_width_m: 1.4, marker_side_m: 0.25, boxes: 120}\n";
+        let exp = experiment(yaml);
+        let sim = exp.sim().unwrap();
+        // What the simulation builds (generate::simulate) and what a run records (eval::runner).
+        let simulated = Warehouse::build(&sim.world, &mut SeedTree::new(exp.seed).stream("sim/world")).unwrap();
+        let config = serde_json::to_value(&exp).unwrap();
+        // Through the JSON text, as `run.json` stores it.
+        let config: serde_json::Value = serde_json::from_str(&serde_json::to_string_pretty(&config).unwrap()).unwrap();
+        let rebuilt = world_from_record(&config, exp.seed, "run.json").unwrap().unwrap();
+        assert_eq!(rebuilt, simulated, "racks, markers (corners, ids) and the seeded boxes");
+        assert!((rebuilt.markers[3].corners[0] - simulated.markers[3].corners[0]).norm() == 0.0);
+        let plan = floor_plan(&rebuilt);
+        assert_eq!(plan.markers.len(), 27);
+        assert_eq!(plan.markers[21].1, [simulated.markers[21].center.x, simulated.markers[21].center.y]);
+        // Another seed moves the boxes, not the layout.
+        let other = world_from_record(&config, 78, "run.json").unwrap().unwrap();
+        assert!(other.markers == simulated.markers && other.boxes != simulated.boxes);
+        // A dataset source has no world.
+        let data = serde_json::to_value(experiment("name: d\ndataset: d.csv\nfeatures: {markers: 1}\ntargets: [x]\n")).unwrap();
+        assert!(world_from_record(&data, 1, "run.json").unwrap().is_none());
+    }
+
+    #[test]
+    fn a_doctored_world_section_is_refused_with_the_checkers_reason() {
+        let mut config = serde_json::to_value(experiment("name: w\n")).unwrap();
+        let world = config.pointer_mut("/source/simulate/world").unwrap();
+        world["rack_width_m"] = serde_json::json!(-1.0);
+        let e = world_from_record(&config, 1, "results/w/run.json").unwrap_err().to_string();
+        assert!(
+            e.contains("results/w/run.json: config.source.simulate.world cannot be rebuilt") && e.contains("world.rack_width_m") && e.contains("-1"),
+            "{e}"
+        );
+        let world = config.pointer_mut("/source/simulate/world").unwrap();
+        world["rack_width_m"] = serde_json::json!(1.5);
+        world["extra"] = serde_json::json!(1);
+        let e = world_from_record(&config, 1, "run.json").unwrap_err().to_string();
+        assert!(e.contains("extra"), "unknown keys are refused as in an experiment file: {e}");
+        let world = config.pointer_mut("/source/simulate/world").unwrap();
+        world.as_object_mut().unwrap().remove("extra");
+        world["hall_m"] = serde_json::json!([4.0, 15.0, 5.0]);
+        let e = world_from_record(&config, 1, "run.json").unwrap_err().to_string();
+        assert!(e.contains("south wall"), "a layout that does not fit: {e}");
+    }
 }
