@@ -497,7 +497,9 @@ pub fn routes_section(rec: &RunRecord, record_file: &str, predictions: Option<(&
     }
 
     // Error against the nearest marker's distance and the number of markers in view.
-    let vs: [(&str, &str, Option<Vec<Bin>>, &str, &str); 2] = [
+    // (figure key, title, bins — None when the column is absent —, column, axis label).
+    type Vs<'a> = (&'a str, &'a str, Option<Vec<Bin>>, &'a str, &'a str);
+    let vs: [Vs; 2] = [
         (
             "nearest",
             "Error vs distance to the nearest visible marker",
