@@ -1,5 +1,6 @@
 //! `vfmbench report` and `vfmbench verify`: read a run folder, compare it with
-//! the published tables, write `report.md`, `report.csv` and `plots/`.
+//! the published tables, write `report.md`, `report.csv` and `plots/` (with
+//! held-out flights also the route section and figures of `routes`).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -24,24 +25,28 @@ pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
     if header.len() < 4 || header[..3] != ["row", "flight", "step"] {
         return Err(format!("{}: not a vfmbench predictions file (header must start row,flight,step)", path.display()));
     }
-    // Column j → (target, None = truth | Some(model)).
-    let mut cols: Vec<(Target, Option<String>)> = Vec::new();
+    // Column j → (target, None = truth | Some(model)), or None for a per-frame
+    // column that is no prediction (`routes` reads those by name).
+    let mut cols: Vec<Option<(Target, Option<String>)>> = Vec::new();
     let mut current: Option<Target> = None;
-    // The per-frame context columns (`files::CONTEXT_COLUMNS`) close the row; they are not predictions.
-    let end = header.iter().position(|h| super::files::CONTEXT_COLUMNS.contains(h)).unwrap_or(header.len());
-    for h in &header[3..end] {
+    // The per-frame context columns (`files::CONTEXT_COLUMNS`) are no model's predictions.
+    for h in &header[3..] {
+        if super::files::CONTEXT_COLUMNS.contains(h) {
+            cols.push(None);
+            continue;
+        }
         if let Some(t) = h.strip_suffix("_true").and_then(Target::from_name) {
             current = Some(t);
-            cols.push((t, None));
+            cols.push(Some((t, None)));
             continue;
         }
         let t = current.ok_or_else(|| format!("{}: column `{h}` before any `<target>_true`", path.display()))?;
         let model =
             h.strip_prefix(&format!("{}_", t.name())).ok_or_else(|| format!("{}: column `{h}` does not belong to target {}", path.display(), t.name()))?;
-        cols.push((t, Some(model.to_string())));
+        cols.push(Some((t, Some(model.to_string()))));
     }
     let mut out: ReadPredictions = BTreeMap::new();
-    for (t, m) in &cols {
+    for (t, m) in cols.iter().flatten() {
         let e = out.entry(*t).or_default();
         if let Some(m) = m {
             e.1.push((m.clone(), Vec::new()));
@@ -53,7 +58,8 @@ pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
             return Err(format!("{}:{}: expected {} fields, found {}", path.display(), i + 2, header.len(), f.len()));
         }
         let mut model_idx: BTreeMap<Target, usize> = BTreeMap::new();
-        for (j, (t, m)) in cols.iter().enumerate() {
+        for (j, col) in cols.iter().enumerate() {
+            let Some((t, m)) = col else { continue };
             let v: f64 = f[j + 3].parse().map_err(|_| format!("{}:{}: `{}` is not a number", path.display(), i + 2, f[j + 3]))?;
             let e = out.get_mut(t).expect("created above");
             match m {
@@ -149,6 +155,19 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
         files.push(("plots/r2_vs_paper.svg".into(), bars.svg.into_bytes()));
     }
     let mut md = report_md(&rec, &cmp, &table6()?, &figures);
+    // Held-out flights only: route statistics and figures (nothing for a random split).
+    if super::routes::applies(&rec) {
+        let text = if preds_path.exists() {
+            Some(std::fs::read_to_string(&preds_path).map_err(|e| format!("{}: cannot read: {e}", preds_path.display()))?)
+        } else {
+            None
+        };
+        let (record_file, preds_file) = (dir.join("run.json").display().to_string(), preds_path.display().to_string());
+        if let Some(out) = super::routes::routes_section(&rec, &record_file, text.as_deref().map(|t| (t, preds_file.as_str()))).map_err(|e| e.to_string())? {
+            md.push_str(&out.markdown);
+            files.extend(out.files);
+        }
+    }
     if let Some((o, name)) = &other {
         md.push_str(&super::versus::baseline_section(&rec, o, name));
     }
