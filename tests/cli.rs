@@ -406,3 +406,60 @@ fn detect_refuses_images_over_the_pixel_limit_from_their_header() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("--max-pixels must be at least 1"));
 }
+
+#[test]
+fn sweep_shards_merge_into_the_single_run_tables_and_refuse_what_does_not_fit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    std::fs::write(dir.join("base.yaml"), "name: base\nflights: {count: 8, samples: 150}\nprotocol: {cv_folds: 0}\ntargets: [x]\nmodels:\n  - model: knn\n")
+        .unwrap();
+    std::fs::write(dir.join("s.yaml"), "name: sh\nbase: base.yaml\ngrid:\n  models.0.n_neighbors: [2, 3, 4]\n  flights.samples: [150, 100000]\n").unwrap();
+    let ok = |args: &[&str]| {
+        let out = run_in(dir, args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        out
+    };
+    let single = ok(&["-q", "sweep", "s.yaml", "--results", "single"]);
+    for k in ["1/2", "2/2"] {
+        ok(&["-q", "sweep", "s.yaml", "--shard", k]);
+    }
+    let shard = |k: usize| format!("results/sh-shards/shard-{k}-of-2.json");
+    let merged = ok(&["-q", "sweep", "merge", &shard(1), &shard(2)]);
+    // The same tables, bytes and all but the time columns, and the same printout.
+    let times = ["fit_s", "predict_s"];
+    assert_eq!(Csv::read(&dir.join("single/sh/sweep.csv")).lines_without(&times), Csv::read(&dir.join("results/sh/sweep.csv")).lines_without(&times));
+    assert_eq!(std::fs::read(dir.join("single/sh/sweep.md")).unwrap(), std::fs::read(dir.join("results/sh/sweep.md")).unwrap());
+    assert_eq!((text(&single.stdout).replace("single/", "results/"), text(&single.stderr)), (text(&merged.stdout), text(&merged.stderr)));
+    assert!(text(&merged.stderr).contains("setting 3 (flights.samples=100000, models.0.n_neighbors=2) could not run"));
+
+    let refused = |args: &[&str], needle: &str| {
+        let out = run_in(dir, args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out.stderr));
+        assert!(text(&out.stderr).contains(needle), "{args:?}: `{needle}` not in {}", text(&out.stderr));
+    };
+    refused(&["-q", "sweep", "merge", &shard(1)], "missing shard(s) 2/2 of sweep `sh`");
+    refused(&["-q", "sweep", "merge", &shard(1), &shard(1)], "shard 1/2 is given twice");
+    for bad in ["0/2", "3/2", "two", "1/0", "1/2/3", " /2"] {
+        refused(&["-q", "sweep", "s.yaml", "--shard", bad], "must be K/N with whole numbers 1 <= K <= N");
+    }
+    std::fs::write(dir.join("junk.json"), "{\"sweep\": 1}").unwrap();
+    refused(&["-q", "sweep", "merge", "junk.json"], "junk.json: not a vfmbench sweep shard");
+    // Another version, and a shard of the edited base: not mixed in.
+    let path = dir.join(shard(2));
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["vfmbench_version"] = "0.0.1".into();
+    std::fs::write(dir.join("old.json"), v.to_string()).unwrap();
+    refused(&["-q", "sweep", "merge", &shard(1), "old.json"], "old.json: written by vfmbench 0.0.1");
+    std::fs::write(
+        dir.join("base.yaml"),
+        "name: base\nseed: 9\nflights: {count: 8, samples: 150}\nprotocol: {cv_folds: 0}\ntargets: [x]\nmodels:\n  - model: knn\n",
+    )
+    .unwrap();
+    ok(&["-q", "sweep", "s.yaml", "--shard", "2/2", "--results", "edited"]);
+    refused(&["-q", "sweep", "merge", &shard(1), "edited/sh-shards/shard-2-of-2.json"], "not the same sweep file and base");
+    // A doctored shard cannot name a folder outside the results root.
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["sweep"] = "../escape".into();
+    std::fs::write(dir.join("esc.json"), v.to_string()).unwrap();
+    refused(&["-q", "sweep", "merge", "esc.json"], "cannot name a results folder");
+}

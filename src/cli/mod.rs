@@ -75,6 +75,7 @@ enum Cmd {
     /// Run every setting of a parameter sweep and record R² per setting
     /// (results/<name>/sweep.csv and sweep.md). At most 10,000 settings (grid
     /// combinations × seeds); every one is checked before the first runs.
+    /// `--shard K/N` runs 1/N of them; `sweep merge` joins the shards.
     Sweep(sweep::Args),
     /// Render the drone camera's view for the first frames of an experiment's
     /// flights that show a marker: PNGs plus truth.json (ground-truth corners).

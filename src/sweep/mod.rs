@@ -76,6 +76,9 @@ pub struct Sweep {
     pub base: PathBuf,
     pub keys: Vec<String>,
     pub settings: Settings,
+    /// SHA-256 of the sweep file and its base experiment (their bytes, in that
+    /// order, each followed by a NUL): what ties the shards of one sweep together.
+    pub fingerprint: String,
 }
 
 /// The settings of a sweep, built one at a time from their index: seeds
@@ -241,7 +244,16 @@ pub fn load(path: &Path) -> Result<Sweep, String> {
     for st in settings.iter() {
         st?;
     }
-    Ok(Sweep { name: raw.name, base, keys, settings })
+    let fingerprint = {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        for part in [text.as_bytes(), base_text.as_bytes()] {
+            h.update(part);
+            h.update([0u8]);
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    };
+    Ok(Sweep { name: raw.name, base, keys, settings, fingerprint })
 }
 
 #[cfg(test)]
