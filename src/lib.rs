@@ -12,7 +12,9 @@
 //! ```
 //!
 //! `generate` strings the first half together (settings → dataset); `eval::run`
-//! the second (dataset → run record). Only `cli`, `dataset` and `report` touch the
+//! the second (dataset → run record). `pose` estimates the pose geometrically
+//! from the detections (PnP with the marker map, no training); `eval` scores it
+//! beside the models. Only `cli`, `dataset` and `report` touch the
 //! filesystem (writing through `io`); everything else is pure and deterministic
 //! given the experiment seed (`rng`).
 //!
