@@ -29,6 +29,13 @@ pub fn deg_from_sin_cos(s: f64, c: f64) -> f64 {
     wrap_deg_360(s.atan2(c).to_degrees())
 }
 
+/// The circular mean of headings in degrees: atan2(Σ sin, Σ cos), in (−180, 180]
+/// (0 for none, or when they cancel out exactly).
+pub fn circular_mean_deg(headings: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, c) = headings.into_iter().fold((0.0, 0.0), |(s, c), a: f64| (s + a.to_radians().sin(), c + a.to_radians().cos()));
+    s.atan2(c).to_degrees()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -58,5 +65,13 @@ mod tests {
         assert_eq!(deg_from_sin_cos(1.0, 0.0), 90.0);
         assert_eq!(deg_from_sin_cos(-1e-300, 1.0), 0.0, "just below 0 wraps to 360 - ε, which is 360 in f64 and so 0");
         assert_eq!(deg_from_sin_cos(0.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn circular_mean_averages_across_the_wrap() {
+        assert!(circular_mean_deg([350.0, 10.0]).abs() < 1e-12, "not 180");
+        assert!((circular_mean_deg([80.0, 100.0]) - 90.0).abs() < 1e-12);
+        assert!((circular_mean_deg([170.0, 200.0]) - 185.0 + 360.0).abs() < 1e-9, "in (-180, 180]");
+        assert_eq!(circular_mean_deg([]), 0.0);
     }
 }

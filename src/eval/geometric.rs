@@ -111,8 +111,7 @@ impl Fixes {
 pub fn fallback(y: &[f64], rows: &[usize], t: Target) -> f64 {
     let n = rows.len().max(1) as f64;
     if t.is_angle() {
-        let (s, c) = rows.iter().fold((0.0, 0.0), |(s, c), &r| (s + y[r].to_radians().sin(), c + y[r].to_radians().cos()));
-        return crate::angle::deg_from_sin_cos(s, c);
+        return crate::angle::wrap_deg_360(crate::angle::circular_mean_deg(rows.iter().map(|&r| y[r])));
     }
     rows.iter().map(|&r| y[r]).sum::<f64>() / n
 }

@@ -36,7 +36,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::angle::wrap_deg_180;
+use crate::angle::{circular_mean_deg, wrap_deg_180};
 use crate::matrix::{mul_pow2, pow2_above};
 
 /// `e` such that every value of `y` and `pred` is below `2^e` in magnitude.
@@ -114,8 +114,7 @@ pub fn circular_mae_deg(y: &[f64], pred: &[f64]) -> f64 {
 /// around the circular mean, both wrapped to [-180, 180).
 pub fn circular_r2_deg(y: &[f64], pred: &[f64]) -> f64 {
     assert_eq!(y.len(), pred.len());
-    let (s, c) = y.iter().fold((0.0, 0.0), |(s, c), a| (s + a.to_radians().sin(), c + a.to_radians().cos()));
-    let mean = s.atan2(c).to_degrees();
+    let mean = circular_mean_deg(y.iter().copied());
     let ss_res: f64 = y.iter().zip(pred).map(|(a, b)| wrap_deg_180(b - a).powi(2)).sum();
     let ss_tot: f64 = y.iter().map(|a| wrap_deg_180(a - mean).powi(2)).sum();
     if ss_tot == 0.0 || y.is_empty() {
@@ -181,6 +180,27 @@ pub fn some_nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, 
     Ok(Some(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN)))
 }
 
+/// The quantile `q` of sorted finite values, interpolating linearly between
+/// order statistics at rank q·(n − 1); NaN for none.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => {
+            let rank = q.clamp(0.0, 1.0) * (n - 1) as f64;
+            let lo = rank.floor() as usize;
+            let hi = (lo + 1).min(n - 1);
+            sorted[lo] + (sorted[hi] - sorted[lo]) * (rank - lo as f64)
+        }
+    }
+}
+
+/// The median of the finite values of `v` (NaN for none): [`quantile`] 0.5.
+pub fn median(v: impl IntoIterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    quantile(&v, 0.5)
+}
+
 /// Mean and population standard deviation (numpy's default `ddof=0`).
 pub fn mean_std(v: &[f64]) -> (f64, f64) {
     if v.is_empty() {
@@ -209,6 +229,14 @@ mod tests {
         // Predicting the mean gives 0; worse than the mean is negative.
         assert_eq!(r2(&y, &[2.5; 4]), 0.0);
         assert!(r2(&y, &[4.0, 3.0, 2.0, 1.0]) < 0.0);
+    }
+
+    #[test]
+    fn median_of_finite_values() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(median(vec![f64::NAN, 1.0]), 1.0);
+        assert!(median(vec![]).is_nan());
     }
 
     #[test]

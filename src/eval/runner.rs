@@ -188,7 +188,7 @@ pub fn run(exp: &Experiment, data: &Dataset, dataset: DatasetInfo, on_fit: &dyn 
         let truth = pick(y, &holdout.test_rows);
         // Under `yaw_encoding: sin_cos` the models learn the heading's sine and cosine.
         let sin_cos = (t == Target::Yaw && exp.yaw_encoding == YawEncoding::SinCos)
-            .then(|| y.iter().map(|a| (a.to_radians().sin(), a.to_radians().cos())).unzip::<f64, f64, Vec<f64>, Vec<f64>>());
+            .then(|| y.iter().map(|a| a.to_radians().sin_cos()).unzip::<f64, f64, Vec<f64>, Vec<f64>>());
         let mut preds = Vec::new();
         for m in &exp.models {
             let err = |stage: String| move |source: ModelError| EvalError::Model { model: m.name.clone(), target: t.name().into(), stage, source };

@@ -17,9 +17,8 @@ use super::plots::{r2_bars, scatter, scatter_grid, Scatter};
 /// The test rows' truth and predictions per target, read from `predictions.csv`.
 pub type ReadPredictions = BTreeMap<Target, (Vec<f64>, Vec<(String, Vec<f64>)>)>;
 
-/// Parse a run's `predictions.csv`.
-pub fn read_predictions(path: &Path) -> Result<ReadPredictions, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+/// Parse the text of a run's `predictions.csv`; `path` names it in errors.
+pub fn parse_predictions(text: &str, path: &Path) -> Result<ReadPredictions, String> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().ok_or_else(|| format!("{}: empty", path.display()))?.split(',').collect();
     if header.len() < 4 || header[..3] != ["row", "flight", "step"] {
@@ -120,9 +119,12 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
     let other = baseline.map(|b| read_record(b).map(|r| (r, b.display().to_string()))).transpose()?;
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut figures: Vec<(String, String)> = Vec::new();
+    // predictions.csv is read once: the figures here, the routes below.
     let preds_path = dir.join("predictions.csv");
-    if preds_path.exists() {
-        let preds = read_predictions(&preds_path)?;
+    let preds_text =
+        if preds_path.exists() { Some(std::fs::read_to_string(&preds_path).map_err(|e| format!("{}: cannot read: {e}", preds_path.display()))?) } else { None };
+    if let Some(text) = &preds_text {
+        let preds = parse_predictions(text, &preds_path)?;
         for (t, (truth, models)) in &preds {
             // The best by R² among the models whose R² is defined.
             let Some(best) = rec.results.iter().filter(|r| r.target == t.name() && !r.holdout.r2.is_nan()).max_by(|a, b| a.holdout.r2.total_cmp(&b.holdout.r2))
@@ -157,13 +159,10 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
     let mut md = report_md(&rec, &cmp, &table6()?, &figures);
     // Held-out flights only: route statistics and figures (nothing for a random split).
     if super::routes::applies(&rec) {
-        let text = if preds_path.exists() {
-            Some(std::fs::read_to_string(&preds_path).map_err(|e| format!("{}: cannot read: {e}", preds_path.display()))?)
-        } else {
-            None
-        };
         let (record_file, preds_file) = (dir.join("run.json").display().to_string(), preds_path.display().to_string());
-        if let Some(out) = super::routes::routes_section(&rec, &record_file, text.as_deref().map(|t| (t, preds_file.as_str()))).map_err(|e| e.to_string())? {
+        if let Some(out) =
+            super::routes::routes_section(&rec, &record_file, preds_text.as_deref().map(|t| (t, preds_file.as_str()))).map_err(|e| e.to_string())?
+        {
             md.push_str(&out.markdown);
             files.extend(out.files);
         }

@@ -176,7 +176,7 @@ fn table6_row_of(rec: &RunRecord, geometric: bool) -> Option<(Table6Row, String)
     let best = rec
         .results
         .iter()
-        .filter(|r| (r.target == "x" || r.target == "y") && (r.family == "pnp") == geometric)
+        .filter(|r| (r.target == "x" || r.target == "y") && (r.family == crate::models::registry::PNP) == geometric)
         .min_by(|a, b| a.holdout.mae.total_cmp(&b.holdout.mae))?;
     let (x, y, z) = match hall.as_deref() {
         Some([x, y, z]) => (Some(*x), Some(*y), Some(*z)),

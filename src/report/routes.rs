@@ -40,6 +40,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::check::Checker;
+use crate::eval::metrics::quantile;
 use crate::eval::RunRecord;
 use crate::rng::SeedTree;
 use crate::sim::settings::world::{check_world, RawWorld, WorldConfig};
@@ -53,7 +54,7 @@ pub const IN_VIEW_COLUMN: &str = super::files::CONTEXT_COLUMNS[0];
 /// Per-frame column: distance (m) from the true position to the nearest detected marker's centre.
 pub const NEAREST_COLUMN: &str = super::files::CONTEXT_COLUMNS[1];
 /// The family of the geometric baseline.
-pub const PNP_FAMILY: &str = "pnp";
+pub const PNP_FAMILY: &str = crate::models::registry::PNP;
 /// Routes listed one by one in the table; beyond, the first ones by flight id and a summary.
 pub const ROUTES_IN_TABLE: usize = 60;
 /// Routes drawn on the floor plan: the first ones by flight id.
@@ -197,20 +198,6 @@ impl RouteTable {
     }
 }
 
-/// The quantile `q` of sorted finite values, interpolating linearly between
-/// order statistics at rank q·(n − 1); NaN for none.
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    match sorted.len() {
-        0 => f64::NAN,
-        n => {
-            let rank = q.clamp(0.0, 1.0) * (n - 1) as f64;
-            let lo = rank.floor() as usize;
-            let hi = (lo + 1).min(n - 1);
-            sorted[lo] + (sorted[hi] - sorted[lo]) * (rank - lo as f64)
-        }
-    }
-}
-
 /// Median, p95 and max of a set of errors.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErrorStats {
@@ -242,25 +229,21 @@ impl ErrorStats {
 /// index in `t.models` and its median error over all test frames), then the
 /// `pnp` entry with the lowest median (the first if several tie). Also returns every regressor's median (the rule's inputs).
 pub fn chosen_models(t: &RouteTable) -> (Vec<usize>, Vec<(String, f64)>) {
-    let medians: Vec<(usize, f64)> =
-        t.models.iter().enumerate().filter(|(_, m)| m.family != PNP_FAMILY).map(|(i, m)| (i, ErrorStats::of(t.horizontal_errors(m)).median)).collect();
-    let mut best: Option<(usize, f64)> = None;
-    for &(i, med) in &medians {
-        if !med.is_nan() && best.is_none_or(|(_, b)| med < b) {
-            best = Some((i, med));
-        }
-    }
-    let mut chosen: Vec<usize> = best.map(|b| b.0).into_iter().collect();
-    // Of the geometric entries (e.g. `pnp` and `pnp_level`), the one with the lowest median (ties: the first).
-    let mut best_pnp: Option<(usize, f64)> = None;
-    for (i, m) in t.models.iter().enumerate().filter(|(_, m)| m.family == PNP_FAMILY) {
-        let med = ErrorStats::of(t.horizontal_errors(m)).median;
-        if best_pnp.is_none_or(|(_, b)| med < b || b.is_nan()) {
-            best_pnp = Some((i, med));
-        }
-    }
-    chosen.extend(best_pnp.map(|b| b.0));
-    (chosen, medians.into_iter().map(|(i, m)| (t.models[i].name.clone(), m)).collect())
+    let medians = |geometric: bool| -> Vec<(usize, f64)> {
+        t.models
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| (m.family == PNP_FAMILY) == geometric)
+            .map(|(i, m)| (i, ErrorStats::of(t.horizontal_errors(m)).median))
+            .collect()
+    };
+    // The lowest defined median; ties: the first.
+    let best = |meds: &[(usize, f64)]| {
+        meds.iter().filter(|m| !m.1.is_nan()).fold(None, |b: Option<(usize, f64)>, &m| if b.is_none_or(|b| m.1 < b.1) { Some(m) } else { b })
+    };
+    let regressors = medians(false);
+    let chosen = [best(&regressors), best(&medians(true))].into_iter().flatten().map(|b| b.0).collect();
+    (chosen, regressors.into_iter().map(|(i, m)| (t.models[i].name.clone(), m)).collect())
 }
 
 /// The warehouse a simulated run flew in, rebuilt from its record's validated

@@ -10,6 +10,7 @@
 
 use std::fmt::Write as _;
 
+use crate::eval::metrics::median;
 use crate::eval::RunRecord;
 
 use super::markdown::{delta, f, r2f};
@@ -21,17 +22,6 @@ const SETTINGS: [(&str, &str, &str); 3] =
 
 fn setting(r: &RunRecord, pointer: &str, absent: &str) -> String {
     r.config.pointer(pointer).and_then(|v| v.as_str()).unwrap_or(absent).to_string()
-}
-
-/// The median of `v` (NaN for none).
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
-    }
 }
 
 /// The same targets and models in another run, under a title that says what
@@ -99,7 +89,7 @@ pub fn baseline_section(rec: &RunRecord, other: &RunRecord, other_dir: &str) -> 
                 targets.push(t);
             }
         }
-        let per: Vec<String> = targets.iter().map(|t| format!("{t} {}", delta(median(deltas.iter().filter(|d| d.0 == *t).map(|d| d.1).collect())))).collect();
+        let per: Vec<String> = targets.iter().map(|t| format!("{t} {}", delta(median(deltas.iter().filter(|d| d.0 == *t).map(|d| d.1))))).collect();
         let _ = writeln!(
             s,
             "\nMedian ΔR² (`{a}` − `{b}`) over the models: {}. Consecutive frames of a flight are 5 cm / 5° apart, so a random split tests on near-copies of training frames and its R² measures how well a model recalls routes it has seen; with whole flights held out the test routes were never flown in training, which is what a drone on a new route meets.",
@@ -108,17 +98,4 @@ pub fn baseline_section(rec: &RunRecord, other: &RunRecord, other_dir: &str) -> 
     }
     s.push('\n');
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn median_of_finite_values() {
-        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert_eq!(median(vec![f64::NAN, 1.0]), 1.0);
-        assert!(median(vec![]).is_nan());
-    }
 }
