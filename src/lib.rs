@@ -30,6 +30,7 @@ pub mod config;
 pub mod dataset;
 pub mod eval;
 pub mod features;
+pub mod footage;
 pub mod generate;
 pub mod io;
 pub mod matrix;
