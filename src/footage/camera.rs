@@ -99,10 +99,14 @@ impl CameraFile {
         if let Some(model) = get("distortion_model") {
             let m = model.as_str().unwrap_or("");
             if !matches!(m, "plumb_bob" | "radtan" | "radial-tangential" | "rational_polynomial") {
-                return Err(invalid("distortion_model", format!("{model} is not supported; allowed: plumb_bob (radial-tangential k1, k2, p1, p2, k3), rational_polynomial with zero k4–k6")));
+                return Err(invalid(
+                    "distortion_model",
+                    format!("{model} is not supported; allowed: plumb_bob (radial-tangential k1, k2, p1, p2, k3), rational_polynomial with zero k4–k6"),
+                ));
             }
         }
-        let [fx, s, cx, z0, fy, cy, z1, z2, one] = <[f64; 9]>::try_from(k.as_slice()).map_err(|_| invalid(kk, format!("has {} numbers; expected 9 (3 × 3)", k.len())))?;
+        let [fx, s, cx, z0, fy, cy, z1, z2, one] =
+            <[f64; 9]>::try_from(k.as_slice()).map_err(|_| invalid(kk, format!("has {} numbers; expected 9 (3 × 3)", k.len())))?;
         if s != 0.0 || z0 != 0.0 || z1 != 0.0 || z2 != 0.0 || one != 1.0 {
             return Err(invalid(kk, format!("must be [fx, 0, cx, 0, fy, cy, 0, 0, 1] (no skew); got {k:?}")));
         }
@@ -117,7 +121,10 @@ impl CameraFile {
                     return Err(invalid(dk, format!("{x} is not finite")));
                 }
                 if dist_v.iter().skip(5).any(|&x| x != 0.0) {
-                    return Err(invalid(dk, format!("{dist_v:?}: only radial-tangential distortion (k1, k2, p1, p2, k3) is supported; the coefficients past k3 must be zero")));
+                    return Err(invalid(
+                        dk,
+                        format!("{dist_v:?}: only radial-tangential distortion (k1, k2, p1, p2, k3) is supported; the coefficients past k3 must be zero"),
+                    ));
                 }
                 [dist_v[0], dist_v[1], dist_v[2], dist_v[3], dist_v.get(4).copied().unwrap_or(0.0)]
             }
@@ -126,7 +133,9 @@ impl CameraFile {
         };
         let mount_pitch_deg = match get("mount_pitch_deg") {
             None => None,
-            Some(v) => Some(v.as_f64().filter(|x| (-90.0..=90.0).contains(x)).ok_or_else(|| invalid("mount_pitch_deg", format!("{v} is not a number in [-90, 90]")))?),
+            Some(v) => {
+                Some(v.as_f64().filter(|x| (-90.0..=90.0).contains(x)).ok_or_else(|| invalid("mount_pitch_deg", format!("{v} is not a number in [-90, 90]")))?)
+            }
         };
         Ok(CameraFile { width_px, height_px, fx, fy, cx, cy, dist, mount_pitch_deg })
     }
@@ -165,7 +174,7 @@ impl CameraFile {
         for _ in 0..UNDISTORT_MAX_ITER {
             let r2 = x * x + y * y;
             let radial = 1.0 + ((k3 * r2 + k2) * r2 + k1) * r2;
-            if !(radial > 0.0) {
+            if radial.is_nan() || radial <= 0.0 {
                 return None;
             }
             let dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
@@ -243,10 +252,7 @@ fn numbers(v: &Value, shape: Option<(u64, u64)>) -> Result<Vec<f64>, String> {
         }
         other => return Err(format!("{other} is not a matrix (`rows`, `cols`, `data`) or a list of numbers")),
     };
-    list.iter()
-        .enumerate()
-        .map(|(i, x)| x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("element {i} ({x}) is not a finite number")))
-        .collect()
+    list.iter().enumerate().map(|(i, x)| x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("element {i} ({x}) is not a finite number"))).collect()
 }
 
 #[cfg(test)]
@@ -290,7 +296,16 @@ mod tests {
 
     #[test]
     fn written_files_read_back_bit_identical() {
-        let c = CameraFile { width_px: 320, height_px: 240, fx: 184.07786427391137, fy: 184.07786427391137, cx: 159.5, cy: 119.5, dist: [0.0; 5], mount_pitch_deg: Some(-12.5) };
+        let c = CameraFile {
+            width_px: 320,
+            height_px: 240,
+            fx: 184.07786427391137,
+            fy: 184.07786427391137,
+            cx: 159.5,
+            cy: 119.5,
+            dist: [0.0; 5],
+            mount_pitch_deg: Some(-12.5),
+        };
         let text = c.to_opencv_yaml();
         assert!(text.starts_with("%YAML:1.0\n---\n") && text.contains("camera_matrix: !!opencv-matrix\n"));
         assert_eq!(parse(&text).unwrap(), c);
