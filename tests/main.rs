@@ -5,6 +5,7 @@ mod architecture;
 mod bounded_memory;
 mod cli;
 mod determinism;
+mod footage;
 mod hostile;
 mod images;
 mod malformed;

@@ -35,6 +35,7 @@ macro_rules! warn {
 
 mod detect;
 mod experiment;
+mod footage;
 mod render;
 mod report;
 mod shared;
@@ -85,6 +86,13 @@ enum Cmd {
     Detect(detect::Args),
     /// Simulate an experiment's dataset and write it as CSV.
     Simulate(simulate::Args),
+    /// Write an experiment's camera as an OpenCV calibration YAML.
+    Camera(footage::CameraArgs),
+    /// Write an experiment's marker map (ids and world corners) as YAML or CSV.
+    Map(footage::MapArgs),
+    /// Real footage → dataset CSV: detect markers in images, undistort, build
+    /// the paper's feature rows, join the ground-truth poses.
+    Features(footage::FeaturesArgs),
 }
 
 /// Entry point for the binary; returns the exit code on success.
@@ -112,6 +120,9 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Render(a) => render::run(a, quiet),
         Cmd::Detect(a) => detect::run(a),
         Cmd::Verify(a) => verify::run(a),
+        Cmd::Camera(a) => footage::camera(a),
+        Cmd::Map(a) => footage::map(a),
+        Cmd::Features(a) => footage::features(a, quiet),
     };
     match res {
         Err(e) if is_stdout_closed(&e) => Ok(ExitCode::SUCCESS),
