@@ -26,6 +26,10 @@ pub struct Args {
     /// 16 MP photo; detection costs about 8 bytes per pixel.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_PIXELS)]
     max_pixels: u64,
+    /// Also print each image's wall time to decode (read + grey) and to detect,
+    /// in ms (JSON: `decode_ms`, `detect_ms`); `scripts/aruco_speed.py` reads them.
+    #[arg(long)]
+    timing: bool,
 }
 
 /// `detect --max-pixels` default: 64 MP, four times a 16 MP photo.
@@ -59,13 +63,14 @@ pub(super) fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicI
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
-    let Args { images, json, refine, max_pixels } = a;
+    let Args { images, json, refine, max_pixels, timing } = a;
     if max_pixels == 0 {
         bail!("--max-pixels must be at least 1");
     }
     let detector = Detector::new(if refine { DetectorParams::refined() } else { DetectorParams::default() });
     let mut failed = 0usize;
     for path in &images {
+        let t0 = std::time::Instant::now();
         let img = match open_image(path, max_pixels) {
             Ok(i) => i,
             Err(e) => {
@@ -78,12 +83,19 @@ pub fn run(a: Args) -> Result<ExitCode> {
             image::DynamicImage::ImageLuma8(g) => g,
             other => to_gray(&other.to_rgb8()),
         };
+        let t1 = std::time::Instant::now();
         let dets = detector.detect(&gray);
+        let (decode_ms, detect_ms) = ((t1 - t0).as_secs_f64() * 1e3, t1.elapsed().as_secs_f64() * 1e3);
         if json {
             let markers: Vec<serde_json::Value> = dets.iter().map(|d| serde_json::json!({"id": d.id, "corners": d.corners})).collect();
-            say!("{}", serde_json::json!({"image": path.display().to_string(), "markers": markers}));
+            let mut line = serde_json::json!({"image": path.display().to_string(), "markers": markers});
+            if timing {
+                line["decode_ms"] = decode_ms.into();
+                line["detect_ms"] = detect_ms.into();
+            }
+            say!("{line}");
         } else {
-            say!("{}: {} marker(s)", path.display(), dets.len());
+            say!("{}: {} marker(s){}", path.display(), dets.len(), if timing { format!(" (decode {decode_ms:.2} ms, detect {detect_ms:.2} ms)") } else { String::new() });
             for d in &dets {
                 let c: Vec<String> = d.corners.iter().map(|p| format!("({:.2}, {:.2})", p[0], p[1])).collect();
                 say!("  id {:>3}  corners {}", d.id, c.join(" "));

@@ -40,6 +40,10 @@
 //!   defaults are off; [`CornerRefinement::EdgeLines`] is the refinement offered).
 //! - Output is sorted by id (OpenCV returns candidates in its internal order).
 //!
+//! Steps 1–3 run per threshold window in parallel (rayon); the windows'
+//! candidates are joined in window order, so the result does not depend on
+//! the thread count.
+//!
 //! Must not: do I/O, keep state between calls, or depend on anything about the
 //! scene (it sees only pixels).
 //!
@@ -54,6 +58,7 @@
 
 use image::{GrayImage, Luma};
 use imageproc::contours::find_contours;
+use rayon::prelude::*;
 use imageproc::contrast::otsu_level;
 use imageproc::geometry::approximate_polygon_dp;
 use imageproc::point::Point;
@@ -220,10 +225,19 @@ impl Detector {
         if w < 8 || h < 8 {
             return Vec::new();
         }
-        let mut candidates = Vec::new();
-        for bin in thresholds_inv(gray, &self.params.windows(), self.params.adaptive_thresh_constant) {
-            self.find_marker_contours(&bin, &mut candidates);
-        }
+        // One thresholded image per window, their contours in parallel (as
+        // OpenCV's parallel_for_ over the windows); concatenated in window
+        // order, so the candidates are the same whatever the thread count.
+        let bins = thresholds_inv(gray, &self.params.windows(), self.params.adaptive_thresh_constant);
+        let per_window: Vec<Vec<Candidate>> = bins
+            .par_iter()
+            .map(|bin| {
+                let mut found = Vec::new();
+                self.find_marker_contours(bin, &mut found);
+                found
+            })
+            .collect();
+        let mut candidates: Vec<Candidate> = per_window.into_iter().flatten().collect();
         for c in &mut candidates {
             reorder_clockwise(&mut c.corners);
         }
@@ -601,7 +615,7 @@ pub fn thresholds_inv(gray: &GrayImage, windows: &[u32], constant: f64) -> Vec<G
     }
     let idelta = constant.floor() as i32;
     windows
-        .iter()
+        .par_iter()
         .map(|&win| {
             let r = (win / 2) as usize;
             let k = 2 * r + 1;
