@@ -14,7 +14,9 @@
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). `pose` estimates the pose geometrically
 //! from the detections (PnP with the marker map, no training); `eval` scores it
-//! beside the models. Only `cli`, `dataset` and `report` touch the
+//! beside the models. `footage` is the way in for real recordings: camera,
+//! marker-map and pose files, and images → detections → the same dataset
+//! schema. Only `cli`, `dataset` and `report` touch the
 //! filesystem (writing through `io`); everything else is pure and deterministic
 //! given the experiment seed (`rng`).
 //!
