@@ -95,7 +95,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
             }
             say!("{line}");
         } else {
-            say!("{}: {} marker(s){}", path.display(), dets.len(), if timing { format!(" (decode {decode_ms:.2} ms, detect {detect_ms:.2} ms)") } else { String::new() });
+            say!(
+                "{}: {} marker(s){}",
+                path.display(),
+                dets.len(),
+                if timing { format!(" (decode {decode_ms:.2} ms, detect {detect_ms:.2} ms)") } else { String::new() }
+            );
             for d in &dets {
                 let c: Vec<String> = d.corners.iter().map(|p| format!("({:.2}, {:.2})", p[0], p[1])).collect();
                 say!("  id {:>3}  corners {}", d.id, c.join(" "));

@@ -58,10 +58,10 @@
 
 use image::{GrayImage, Luma};
 use imageproc::contours::find_contours;
-use rayon::prelude::*;
 use imageproc::contrast::otsu_level;
 use imageproc::geometry::approximate_polygon_dp;
 use imageproc::point::Point;
+use rayon::prelude::*;
 
 use super::dictionary::{CellMasks, Dictionary};
 use super::refine;
