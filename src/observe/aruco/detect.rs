@@ -56,7 +56,7 @@
 //! the bookkeeping between the steps, after OpenCV's documented and observed
 //! behaviour (no OpenCV code is copied).
 
-use image::{GrayImage, Luma};
+use image::GrayImage;
 use imageproc::contours::find_contours;
 use imageproc::contrast::otsu_level;
 use imageproc::geometry::approximate_polygon_dp;
@@ -566,11 +566,43 @@ fn warp_marker(gray: &GrayImage, corners: &[[f64; 2]; 4], size: usize) -> Option
 /// Grey from colour with OpenCV's `cvtColor(RGB2GRAY)` weights (ITU-R BT.601:
 /// 0.299 R + 0.587 G + 0.114 B), the conversion the renderer's grey output uses.
 /// (`image`'s `to_luma8` uses the BT.709 weights instead.)
+///
+/// The value is `(0.299 r + 0.587 g + 0.114 b).round()` in f32, bit for bit
+/// (a test checks all 2²⁴ colours): the three products come from tables (the
+/// same f32 products), summed in the same order, and rounded half away from
+/// zero by truncating and comparing the exact remainder with 0.5 (no libm
+/// `roundf` call per pixel).
 pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
-    GrayImage::from_fn(rgb.width(), rgb.height(), |x, y| {
-        let [r, g, b] = rgb.get_pixel(x, y).0;
-        Luma([(0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32).round().clamp(0.0, 255.0) as u8])
-    })
+    let (w, h) = rgb.dimensions();
+    let out: Vec<u8> = rgb.as_raw().chunks_exact(3).map(|p| GRAY_TABLES.gray(p[0], p[1], p[2])).collect();
+    GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
+}
+
+/// The weighted channels of [`to_gray`], one table per channel.
+struct GrayTables([[f32; 256]; 3]);
+
+const fn weighted(wt: f32) -> [f32; 256] {
+    let mut t = [0.0f32; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = wt * i as f32;
+        i += 1;
+    }
+    t
+}
+
+static GRAY_TABLES: GrayTables = GrayTables([weighted(0.299), weighted(0.587), weighted(0.114)]);
+
+impl GrayTables {
+    #[inline]
+    fn gray(&self, r: u8, g: u8, b: u8) -> u8 {
+        let v = self.0[0][r as usize] + self.0[1][g as usize] + self.0[2][b as usize];
+        // v is in [0, 256): truncation is the floor, v − floor(v) is exact
+        // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
+        let t = v as i32;
+        let up = i32::from(v - t as f32 >= 0.5);
+        (t + up).clamp(0, 255) as u8
+    }
 }
 
 /// Inverted adaptive mean thresholds for several windows at once: per window, 255
@@ -772,6 +804,25 @@ mod tests {
 
     fn pts(v: &[(i32, i32)]) -> Vec<Point<i32>> {
         v.iter().map(|&(x, y)| Point::new(x, y)).collect()
+    }
+
+    #[test]
+    fn grey_tables_equal_the_per_pixel_formula_for_every_colour() {
+        // The formula `to_gray` used before its tables, on all 2²⁴ colours.
+        let formula = |r: u8, g: u8, b: u8| (0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32).round().clamp(0.0, 255.0) as u8;
+        let mut differ = 0u32;
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b in 0..=255u8 {
+                    differ += u32::from(GRAY_TABLES.gray(r, g, b) != formula(r, g, b));
+                }
+            }
+        }
+        assert_eq!(differ, 0);
+        let img = image::RgbImage::from_fn(3, 2, |x, y| image::Rgb([(x * 90) as u8, (y * 200) as u8, 37]));
+        let g = to_gray(&img);
+        assert_eq!(g.dimensions(), (3, 2));
+        assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
     }
 
     #[test]
