@@ -801,6 +801,7 @@ fn inside_or_on(q: &[[f64; 2]; 4], p: &[f64; 2]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::Luma;
 
     fn pts(v: &[(i32, i32)]) -> Vec<Point<i32>> {
         v.iter().map(|&(x, y)| Point::new(x, y)).collect()
