@@ -27,6 +27,7 @@ pub mod angle;
 pub mod check;
 pub mod cli;
 pub mod config;
+pub mod count;
 pub mod dataset;
 pub mod eval;
 pub mod features;

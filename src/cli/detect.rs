@@ -34,7 +34,7 @@ pub const DEFAULT_MAX_PIXELS: u64 = 64_000_000;
 /// Decode `path` for `detect`: its dimensions are read from the header first and
 /// an image over `max_pixels` is refused before any pixel buffer is allocated
 /// (a small PNG can claim 100,000 × 100,000 px).
-fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicImage, String> {
+pub(super) fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicImage, String> {
     use image::ImageDecoder as _;
     let unreadable = |e: &dyn std::fmt::Display| format!("{}: cannot read the image: {e}", path.display());
     let mut reader = image::ImageReader::open(path).and_then(|r| r.with_guessed_format()).map_err(|e| unreadable(&e))?;

@@ -33,8 +33,10 @@ macro_rules! warn {
     }};
 }
 
+mod count;
 mod detect;
 mod experiment;
+mod labels;
 mod render;
 mod report;
 mod shared;
@@ -83,6 +85,12 @@ enum Cmd {
     /// Detect DICT_6X6_250 ArUco markers in PNG/JPEG images (rendered frames or
     /// real photos of printed markers).
     Detect(detect::Args),
+    /// Decode the Code 128, QR Code and Data Matrix symbols in PNG/JPEG/WebP images
+    /// (rendered frames, survey frames or photographs).
+    Labels(labels::Args),
+    /// Count the boxes on every rack from a survey (inventory file): both
+    /// counters, scored against the world's ground truth, into results/<name>/.
+    Count(count::Args),
     /// Simulate an experiment's dataset and write it as CSV.
     Simulate(simulate::Args),
 }
@@ -111,6 +119,8 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Sweep(a) => sweep::run(a, quiet),
         Cmd::Render(a) => render::run(a, quiet),
         Cmd::Detect(a) => detect::run(a),
+        Cmd::Labels(a) => labels::run(a),
+        Cmd::Count(a) => count::run(a, quiet),
         Cmd::Verify(a) => verify::run(a),
     };
     match res {

@@ -21,6 +21,7 @@
 //! Must not: simulate, fit, or write anything. `load` reads the one file it is
 //! given and nothing else (a `dataset:` path is resolved, not opened).
 
+pub mod inventory;
 pub mod raw;
 mod syntax;
 

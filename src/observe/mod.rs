@@ -11,6 +11,7 @@
 //! Must not: encode features (that is `features`) or keep state between frames.
 
 pub mod aruco;
+pub mod barcode;
 pub mod projected;
 pub mod render;
 pub mod rendered;

@@ -4,8 +4,9 @@
 //!
 //! Owns: the scene built from a [`Warehouse`] — floor, walls and ceiling; each rack
 //! as an open-front shelving unit (back panel, side panels, bay dividers, the shelf
-//! boards of its levels and a top board), the boxes on the shelves with a barcode
-//! label on their front, and the 27 markers drawn from the dictionary (6 × 6 data
+//! boards of its levels and a top board), the boxes on the shelves with their
+//! stock-id label (a real Data Matrix from `barcode`, placed by
+//! `Warehouse::label_quad`) at the upper right of their front, and the 27 markers drawn from the dictionary (6 × 6 data
 //! cells, a one-cell black border, a white quiet zone around it) — flat (Lambert)
 //! shading from one directional light plus ambient, the rasteriser (convex
 //! polygons clipped at a near plane, scanline filled at pixel centres, 1/z depth
@@ -40,6 +41,7 @@ use crate::sim::geometry::{Obb, Pose, Pt3, Vec3};
 use crate::sim::{Camera, Warehouse};
 
 use super::aruco::Dictionary;
+use super::barcode::{self, Modules, LABEL_FORMAT};
 use super::Detection;
 
 /// Sensor effects, applied in this order: blur (optics / defocus), then noise.
@@ -62,7 +64,8 @@ pub struct RenderOptions {
     /// Supersampling grid (n × n) for textured pixels that straddle a cell edge.
     /// Default 8 (edge coverage in steps of 1/64). 1 turns anti-aliasing off.
     pub supersample: u32,
-    /// Draw barcode labels on the box fronts (clutter for the detector). Default on.
+    /// Draw the boxes' stock-id labels (decodable Data Matrix symbols; clutter for
+    /// the marker detector). Default on.
     pub box_labels: bool,
     pub sensor: SensorNoise,
 }
@@ -73,6 +76,8 @@ impl Default for RenderOptions {
     }
 }
 
+/// Quiet zone around a label's symbol, in modules (Data Matrix asks for one).
+const LABEL_QUIET_MODULES: i64 = 1;
 /// Albedo of the marker's black ink and white paper (matte print).
 const INK: f32 = 0.08;
 const PAPER: f32 = 0.92;
@@ -102,9 +107,10 @@ enum Texture {
     /// An ArUco marker: (s, t) in cells from the black square's top-left, the
     /// square spanning 0 … `cells`; `code` bit r·n + c = inner cell (r, c) white.
     Marker { code: u64, inner: usize },
-    /// A barcode label: (s, t) in bar widths from the label's top-left; `bars` bit k
-    /// set = bar k black; `width` bars across, a white margin of one bar around.
-    Barcode { bars: u64, width: usize },
+    /// A box label: (s, t) in modules from the label's top-left; the symbol's
+    /// modules start one module (the quiet zone) in from the top-left, the rest of
+    /// the label is white paper.
+    Label { modules: std::sync::Arc<Modules> },
 }
 
 impl Texture {
@@ -125,14 +131,12 @@ impl Texture {
                 let bit = ((ct - 1) * inner as i64 + (cs - 1)) as u32;
                 (id, (code >> bit & 1) as f32)
             }
-            Texture::Barcode { bars, width } => {
-                let cs = s.floor() as i64;
-                let inside_t = (1.0..3.0).contains(&t);
-                let id = cs * 2 + inside_t as i64;
-                if !inside_t || cs < 1 || cs > width as i64 {
-                    return (id, 1.0);
+            Texture::Label { ref modules } => {
+                let (cs, ct) = (s.floor() as i64 - LABEL_QUIET_MODULES, t.floor() as i64 - LABEL_QUIET_MODULES);
+                if cs < 0 || ct < 0 || cs >= modules.width as i64 || ct >= modules.height as i64 {
+                    return (-1, 1.0); // paper
                 }
-                (id, if bars >> (cs - 1) & 1 == 1 { 0.0 } else { 1.0 })
+                (ct * modules.width as i64 + cs, if modules.get(cs as usize, ct as usize) { 0.0 } else { 1.0 })
             }
         }
     }
@@ -217,14 +221,6 @@ fn part(base: &Pt3, ax: &[Vec3; 3], x: [f64; 2], y: [f64; 2], z: [f64; 2], rgb: 
     box_faces(&c, ax, [(x[1] - x[0]) / 2.0, (y[1] - y[0]) / 2.0, (z[1] - z[0]) / 2.0], rgb, out);
 }
 
-/// A small deterministic hash (SplitMix64 finaliser) for label patterns.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 impl Renderer {
     /// Build the scene of `world` for `camera`, markers drawn from DICT_6X6_250.
     pub fn new(world: &Warehouse, camera: &Camera, opts: RenderOptions) -> Renderer {
@@ -268,30 +264,28 @@ impl Renderer {
             }
             part(&base, &ax, [-w2, w2], [-d2, d2], [h - BOARD_M, h], BOARD_RGB, &mut faces);
         }
-        // Boxes, with a barcode label on the front.
-        for (bi, b) in world.boxes.iter().enumerate() {
+        // Boxes, with their stock-id label at the upper right of the front.
+        for b in &world.boxes {
             let r = &world.racks[b.rack];
             let ax = [r.right(), r.normal(), Vec3::z()];
             box_faces(&b.center, &ax, b.size_m.map(|s| s / 2.0), b.rgb, &mut faces);
-            if opts.box_labels {
-                const BARS: usize = 14;
-                let bar_m = (b.size_m[0] * 0.6 / (BARS + 2) as f64).min(0.006);
-                let (lw, lh) = ((BARS + 2) as f64 * bar_m, 4.0 * bar_m);
-                if lh < b.size_m[2] * 0.8 {
-                    let n = ax[1];
-                    let front = b.center + n * (b.size_m[1] / 2.0 + 0.001);
-                    let origin = front - ax[0] * (lw / 2.0) + Vec3::z() * (lh / 2.0);
-                    let (es, et) = (ax[0], -Vec3::z());
-                    let verts = vec![origin, origin + es * lw, origin + es * lw + et * lh, origin + et * lh];
-                    let bars = mix(bi as u64) & ((1 << BARS) - 1);
-                    let tex = Texture::Barcode { bars, width: BARS };
-                    faces.push(Face {
-                        verts,
-                        normal: n,
-                        paint: Paint::Textured { origin, es, et, per_m: 1.0 / bar_m, shade: shade(&n), dark: INK, light: PAPER, tex },
-                    });
-                }
+            if !opts.box_labels {
+                continue;
             }
+            // A 6-digit id always encodes; were one refused, its box goes unlabelled.
+            let Ok(modules) = barcode::encode(&b.stock_id(), LABEL_FORMAT) else { continue };
+            let q = world.label_quad(b);
+            let (lw, lh) = ((q[1] - q[0]).norm(), (q[3] - q[0]).norm());
+            let span = (2 * LABEL_QUIET_MODULES) as f64;
+            let module_m = (lh / (modules.height as f64 + span)).min(lw / (modules.width as f64 + span));
+            let (es, et) = ((q[1] - q[0]) / lw, (q[3] - q[0]) / lh);
+            let n = ax[1];
+            let tex = Texture::Label { modules: std::sync::Arc::new(modules) };
+            faces.push(Face {
+                verts: q.to_vec(),
+                normal: n,
+                paint: Paint::Textured { origin: q[0], es, et, per_m: 1.0 / module_m, shade: shade(&n), dark: INK, light: PAPER, tex },
+            });
         }
         // Markers: the quiet-zone card with the code on it.
         let mut markers = Vec::new();
@@ -474,9 +468,7 @@ impl Renderer {
                 Paint::Textured { origin, es, et, per_m, shade, dark, light, tex } => {
                     let map = maps[fi as usize].get_or_insert_with(|| TexMap::new(&self.camera, &cam.center, &rt, origin, es, et, *per_m));
                     let (u, v) = ((i % w) as f64, (i / w) as f64);
-                    // Labels are clutter: a coarser grid is enough for them.
-                    let n = if matches!(tex, Texture::Barcode { .. }) { ss.min(3) } else { ss };
-                    let white = textured_pixel(map, tex, u, v, n);
+                    let white = textured_pixel(map, tex, u, v, ss);
                     px.fill(to_u8(shade * (dark + (light - dark) * white)));
                 }
             }

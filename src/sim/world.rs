@@ -114,6 +114,28 @@ pub struct BoxItem {
     /// Extents along the rack's (right, normal, up) axes.
     pub size_m: [f64; 3],
     pub rgb: [u8; 3],
+    /// Position in its compartment, 0 = leftmost as seen facing the rack.
+    pub slot: usize,
+}
+
+/// Margin between a label and its box's top and right edges.
+pub const LABEL_MARGIN_M: f64 = 0.01;
+
+impl BoxItem {
+    /// The stock id printed on the box's label. All fields zero-based, as in
+    /// `Warehouse::box_counts` and `counts.csv`: rack (= its marker id), bay (0 =
+    /// left, facing the rack), level (0 = bottom), slot (0 = leftmost in the
+    /// compartment). Compact form, 6 digits `RRBLSS` (rack 07, bay 2, level 1,
+    /// slot 03 → `072103`), when every field fits (rack < 100, bay and level < 10,
+    /// slot < 100), so the label fits the smallest Data Matrix (10 × 10 modules);
+    /// otherwise `RR-BB-LL-SSS` with more digits as needed.
+    pub fn stock_id(&self) -> String {
+        if self.rack < 100 && self.bay < 10 && self.level < 10 && self.slot < 100 {
+            format!("{:02}{}{}{:02}", self.rack, self.bay, self.level, self.slot)
+        } else {
+            format!("{:02}-{:02}-{:02}-{:03}", self.rack, self.bay, self.level, self.slot)
+        }
+    }
 }
 
 /// The whole warehouse.
@@ -125,6 +147,8 @@ pub struct Warehouse {
     pub boxes: Vec<BoxItem>,
     /// Rack volumes, cached for ray casts.
     pub volumes: Vec<Obb>,
+    /// Box label size (width, height), `world.label_size_m`.
+    pub label_size_m: [f64; 2],
 }
 
 impl Warehouse {
@@ -135,7 +159,24 @@ impl Warehouse {
         let markers = racks.iter().map(|r| marker_for(r, cfg)).collect();
         let boxes = place_boxes(&racks, cfg.boxes, rng)?;
         let volumes = racks.iter().map(Rack::volume).collect();
-        Ok(Warehouse { hall_m: cfg.hall_m, racks, markers, boxes, volumes })
+        Ok(Warehouse { hall_m: cfg.hall_m, racks, markers, boxes, volumes, label_size_m: cfg.label_size_m })
+    }
+
+    /// The label of `b`: its four corners (top-left, top-right, bottom-right,
+    /// bottom-left as seen facing the box), 1 mm in front of the box's front, its
+    /// top-right corner [`LABEL_MARGIN_M`] from the front's top and right edges
+    /// (§2.1: "attached to the upper right corner of each box"). A label larger
+    /// than the front (less the margins) is scaled down, keeping its aspect.
+    pub fn label_quad(&self, b: &BoxItem) -> [Pt3; 4] {
+        let r = &self.racks[b.rack];
+        let (u, n, z) = (r.right(), r.normal(), Vec3::z());
+        let [lw, lh] = self.label_size_m;
+        let m = LABEL_MARGIN_M.min(0.25 * b.size_m[0].min(b.size_m[2]));
+        let k = ((b.size_m[0] - 2.0 * m) / lw).min((b.size_m[2] - 2.0 * m) / lh).min(1.0);
+        let (lw, lh) = (lw * k, lh * k);
+        let tr = b.center + n * (b.size_m[1] / 2.0 + 0.001) + u * (b.size_m[0] / 2.0 - m) + z * (b.size_m[2] / 2.0 - m);
+        let tl = tr - u * lw;
+        [tl, tr, tr - z * lh, tl - z * lh]
     }
 
     /// Number of boxes per (rack, bay, level) compartment.
@@ -355,13 +396,13 @@ fn place_boxes(racks: &[Rack], n: usize, rng: &mut StreamRng) -> Result<Vec<BoxI
         let level_h = r.height_m / r.levels as f64;
         let back = Pt3::new(r.center_xy[0], r.center_xy[1], 0.0) - nrm * (r.depth_m / 2.0);
         let mut a = -r.width_m / 2.0 + s.bay as f64 * bay_w + BOX_GAP_M / 2.0;
-        for &(w, dpt, h, rgb) in &s.items {
+        for (slot, &(w, dpt, h, rgb)) in s.items.iter().enumerate() {
             let center = back + u * (a + w / 2.0) + nrm * (r.depth_m - dpt / 2.0 - 0.01) + Vec3::z() * (s.level as f64 * level_h + SHELF_M + h / 2.0);
-            out.push(BoxItem { rack: s.rack, bay: s.bay, level: s.level, center, size_m: [w, dpt, h], rgb });
+            out.push(BoxItem { rack: s.rack, bay: s.bay, level: s.level, center, size_m: [w, dpt, h], rgb, slot });
             a += w + BOX_GAP_M;
         }
     }
-    out.sort_by_key(|b| (b.rack, b.bay, b.level));
+    out.sort_by_key(|b| (b.rack, b.bay, b.level, b.slot));
     Ok(out)
 }
 

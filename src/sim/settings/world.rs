@@ -32,6 +32,10 @@ pub mod defaults {
     pub const MARKER_MARGIN_M: f64 = 0.05;
     /// §2.1: "A barcode tag was added to each of the 303 boxes".
     pub const BOXES: usize = 303;
+    /// Box label, width × height: a 50 × 25 mm (2" × 1") thermal-transfer label,
+    /// the common small size for warehouse bin and carton labels (e.g. Zebra's
+    /// 2.00" × 1.00" stock). §2.1 gives no size.
+    pub const LABEL_SIZE_M: [f64; 2] = [0.050, 0.025];
 }
 
 /// Which way the faces of the centre row of racks look.
@@ -61,6 +65,16 @@ pub struct WorldConfig {
     pub marker_side_m: f64,
     pub marker_margin_m: f64,
     pub boxes: usize,
+    /// Box label size (width, height) in metres; each label sits at the upper-right
+    /// corner of its box's front (§2.1) and carries the box's stock id as a Data
+    /// Matrix (see `sim::world::BoxItem::stock_id`). Not serialised at its default,
+    /// so run records of earlier experiments stay byte-identical.
+    #[serde(skip_serializing_if = "is_default_label")]
+    pub label_size_m: [f64; 2],
+}
+
+fn is_default_label(v: &[f64; 2]) -> bool {
+    *v == defaults::LABEL_SIZE_M
 }
 
 impl Default for WorldConfig {
@@ -78,6 +92,7 @@ impl Default for WorldConfig {
             marker_side_m: d::MARKER_SIDE_M,
             marker_margin_m: d::MARKER_MARGIN_M,
             boxes: d::BOXES,
+            label_size_m: d::LABEL_SIZE_M,
         }
     }
 }
@@ -96,6 +111,7 @@ pub struct RawWorld {
     pub marker_side_m: Option<Sp<f64>>,
     pub marker_margin_m: Option<Sp<f64>>,
     pub boxes: Option<Sp<i64>>,
+    pub label_size_m: Option<Sp<Vec<f64>>>,
 }
 
 pub fn check_world(raw: Option<&RawWorld>, ck: &Checker) -> Result<WorldConfig, ConfigError> {
@@ -116,6 +132,8 @@ pub fn check_world(raw: Option<&RawWorld>, ck: &Checker) -> Result<WorldConfig, 
     let marker_side_m = ck.f64_in("world.marker_side_m", &r.marker_side_m, d::MARKER_SIDE_M, Interval::new(Bound::Excl(0.0), Bound::Incl(2.0)))?;
     let marker_margin_m = ck.f64_in("world.marker_margin_m", &r.marker_margin_m, d::MARKER_MARGIN_M, Interval::closed(0.0, 2.0))?;
     let boxes = ck.count_in("world.boxes", &r.boxes, d::BOXES, 0, 100_000)?;
+    // At most the narrowest box's front (0.10 m) and a low box's height.
+    let label_size_m = ck.f64_array::<2>("world.label_size_m", &r.label_size_m, d::LABEL_SIZE_M, Interval::new(Bound::Excl(0.0), Bound::Incl(0.10)))?;
     if rack_height_m > hall_m[2] {
         let p = r.rack_height_m.as_ref().map_or(Pos::UNKNOWN, pos_of);
         return Err(ck.invalid("world.rack_height_m", p, rack_height_m, format!("must not exceed the hall height {} m", hall_m[2])));
@@ -129,5 +147,18 @@ pub fn check_world(raw: Option<&RawWorld>, ck: &Checker) -> Result<WorldConfig, 
             format!("marker side + margin must fit on the rack face ({} m x {} m)", rack_width_m, rack_height_m),
         ));
     }
-    Ok(WorldConfig { hall_m, layout, island_faces, rack_width_m, rack_depth_m, rack_height_m, rack_bays, rack_levels, marker_side_m, marker_margin_m, boxes })
+    Ok(WorldConfig {
+        hall_m,
+        layout,
+        island_faces,
+        rack_width_m,
+        rack_depth_m,
+        rack_height_m,
+        rack_bays,
+        rack_levels,
+        marker_side_m,
+        marker_margin_m,
+        boxes,
+        label_size_m,
+    })
 }

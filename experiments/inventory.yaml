@@ -1,0 +1,17 @@
+# The product counter's survey (§2.4; `vfmbench count experiments/inventory.yaml`):
+# the paper's warehouse (as experiments/paper.yaml builds it, same seed: the same
+# 303 boxes), each rack photographed once by the counting camera from straight
+# in front, both counters run, and their counts scored against the boxes.
+# Every key is at its default; notes/README-count.md gives each one's source.
+name: inventory
+seed: 2023
+world:
+  island_faces: y
+  label_size_m: [0.050, 0.025]
+count:
+  mode: survey
+  standoff_m: 1.5
+  height_m: 1.0
+  camera:
+    resolution_px: [4000, 3000]
+    hfov_deg: 90.0

@@ -1,0 +1,173 @@
+//! `vfmbench count FILE`: survey every rack of the inventory file's world with the
+//! counting camera (`count::survey`), count each with both counters, score them
+//! against the world's ground truth (`count::score`) and write
+//! `results/<name>/` atomically: counts.csv, labels.csv, frames/, figure6/,
+//! run.json and report.md (schema: notes/README-count.md).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{anyhow, bail, Context, Result};
+
+use crate::config::inventory;
+use crate::count::score::{label_rows, rack_rows, summarise, summarise_labels, CompartmentRow, LabelRow};
+use crate::count::survey::{build_world, survey};
+use crate::count::RackOutcome;
+use crate::io::write_dir_atomic;
+
+use super::shared::{bar, resolve_experiment};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Inventory YAML (e.g. experiments/inventory.yaml), or a bare name looked up in experiments/.
+    file: String,
+    /// Write the Figure 6 panels (a)–(h) of this rack (marker id) into figure6/.
+    #[arg(long, value_name = "RACK", default_value_t = 0)]
+    figure6: usize,
+    /// Results root: the run writes DIR/<name>/.
+    #[arg(long, value_name = "DIR", default_value = "results")]
+    results: PathBuf,
+    /// Survey only these racks (comma-separated marker ids); default all.
+    #[arg(long, value_name = "IDS", value_delimiter = ',')]
+    racks: Option<Vec<usize>>,
+}
+
+fn png(img: &image::DynamicImage) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png).map_err(|e| anyhow!("encoding a PNG: {e}"))?;
+    Ok(out)
+}
+
+fn csv_bytes<T: serde::Serialize>(rows: &[T], header: &[&str]) -> Result<Vec<u8>> {
+    let mut w = csv::WriterBuilder::new().has_headers(!rows.is_empty()).from_writer(Vec::new());
+    if rows.is_empty() {
+        w.write_record(header)?;
+    }
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.into_inner().map_err(|e| anyhow!("writing CSV: {e}"))
+}
+
+const COUNT_HEADER: [&str; 8] = ["rack", "bay", "level", "true_boxes", "seen", "blob_count", "label_count", "fused_count"];
+const LABEL_HEADER: [&str; 8] = ["frame", "rack", "text", "true_text", "x_min", "y_min", "x_max", "y_max"];
+
+pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
+    let path = resolve_experiment(&a.file)?;
+    let inv = inventory::load(&path)?;
+    let n_racks = crate::sim::world::marker_count(&inv.world);
+    if a.figure6 >= n_racks {
+        bail!("--figure6 {} is not a rack: the racks are 0–{}", a.figure6, n_racks - 1);
+    }
+    let racks: Vec<usize> = a.racks.clone().unwrap_or_else(|| (0..n_racks).collect());
+    if racks.is_empty() || racks.iter().any(|&r| r >= n_racks) {
+        bail!("--racks must list rack ids in 0–{}", n_racks - 1);
+    }
+    let world = build_world(inv.seed, &inv.world).context("building the world")?;
+    let t0 = Instant::now();
+    let pb = bar(racks.len() as u64, quiet, "count");
+    let frames = survey(&world, &inv.world, &inv.count, &racks, Some(a.figure6), &|| pb.inc(1));
+    pb.finish_and_clear();
+    let secs = t0.elapsed().as_secs_f64();
+
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut counts: Vec<CompartmentRow> = Vec::new();
+    let mut labels: Vec<LabelRow> = Vec::new();
+    let (mut in_view, mut not_found): (Vec<String>, Vec<usize>) = (Vec::new(), Vec::new());
+    for f in &frames {
+        let name = format!("frames/rack_{:02}.png", f.rack);
+        files.push((name.clone(), png(&image::DynamicImage::ImageRgb8(f.image.clone()))?));
+        counts.extend(rack_rows(f.rack, &f.outcome, &f.truth));
+        match &f.outcome {
+            RackOutcome::Counted(rc) => {
+                labels.extend(label_rows(&name, f.rack, &rc.labels, &f.labels_in_view));
+                in_view.extend(f.own_labels_in_view.iter().cloned());
+                if let Some(p) = &rc.panels {
+                    for (stem, img) in p.named() {
+                        files.push((format!("figure6/{stem}.png"), png(&img)?));
+                    }
+                }
+            }
+            RackOutcome::NotFound => {
+                not_found.push(f.rack);
+                in_view.extend(f.own_labels_in_view.iter().cloned());
+            }
+        }
+    }
+    let summary = summarise(&counts);
+    let lsum = summarise_labels(&labels, &in_view);
+    files.push(("counts.csv".into(), csv_bytes(&counts, &COUNT_HEADER)?));
+    files.push(("labels.csv".into(), csv_bytes(&labels, &LABEL_HEADER)?));
+    let run = serde_json::json!({
+        "inventory": inv,
+        "racks": racks,
+        "racks_not_found": not_found,
+        "counters": summary,
+        "labels": lsum,
+        "survey_seconds": secs,
+    });
+    files.push(("run.json".into(), (serde_json::to_string_pretty(&run)? + "\n").into_bytes()));
+    files.push(("report.md".into(), report(&inv, &counts, &summary, &lsum, &not_found, a.figure6, secs).into_bytes()));
+    let dir = a.results.join(&inv.name);
+    write_dir_atomic(&dir, &files).with_context(|| format!("writing {}", dir.display()))?;
+    say!("{}: {} racks, labels read {}/{} ({} wrong)", dir.display(), frames.len(), lsum.read_right, lsum.in_view, lsum.wrong_reads);
+    for s in &summary {
+        say!("  {:<7} exact {:>3}/{:<3} ({:.1} %)  MAE {:.3}  stock error {:+}", s.counter, s.exact, s.compartments_seen, s.exact_pct, s.mae, s.total_error);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report(
+    inv: &inventory::Inventory,
+    rows: &[CompartmentRow],
+    summary: &[crate::count::score::CounterSummary],
+    l: &crate::count::score::LabelSummary,
+    not_found: &[usize],
+    fig: usize,
+    secs: f64,
+) -> String {
+    let mut s = String::new();
+    let c = &inv.count;
+    let _ = writeln!(s, "# Product counter: {}\n", inv.name);
+    let _ = writeln!(
+        s,
+        "Survey: one frame per rack, {} m from its face, {} m up; counting camera {} × {} px, {}° horizontal field of view; labels {} × {} mm Data Matrix.\n",
+        c.standoff_m,
+        c.height_m,
+        c.camera.resolution_px[0],
+        c.camera.resolution_px[1],
+        c.camera.hfov_deg,
+        inv.world.label_size_m[0] * 1e3,
+        inv.world.label_size_m[1] * 1e3
+    );
+    let _ = writeln!(s, "| counter | compartments seen | exact | exact % | MAE | total stock error | occupancy precision | occupancy recall |\n|---|---|---|---|---|---|---|---|");
+    for x in summary {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} | {:.3} | {:+} | {:.3} | {:.3} |",
+            x.counter, x.compartments_seen, x.exact, x.exact_pct, x.mae, x.total_error, x.occupancy_precision, x.occupancy_recall
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nLabels: {} of the {} labels in view read right ({:.1} %), wrong reads: {} (must be 0).\n",
+        l.read_right, l.in_view, l.read_rate_pct, l.wrong_reads
+    );
+    if !not_found.is_empty() {
+        let _ = writeln!(s, "Racks whose marker was not found (their compartments are \"not seen\", never zero): {not_found:?}\n");
+    }
+    let _ =
+        writeln!(s, "## Failure cases (a counter's count differs from the truth)\n\n| rack | bay | level | true | blobs | labels |\n|---|---|---|---|---|---|");
+    let fmt = |v: Option<usize>| v.map_or("–".to_string(), |v| v.to_string());
+    for r in rows.iter().filter(|r| r.seen == 1 && (r.blob_count != Some(r.true_boxes) || r.label_count != Some(r.true_boxes))) {
+        let _ = writeln!(s, "| {} | {} | {} | {} | {} | {} |", r.rack, r.bay, r.level, r.true_boxes, fmt(r.blob_count), fmt(r.label_count));
+    }
+    let _ = writeln!(s, "\n## Figure 6 counterpart (rack {fig})\n");
+    for (k, stem) in ["a_marker", "b_mask", "c_masked", "d_gray", "e_threshold", "f_blur", "g_close", "h_blobs"].iter().enumerate() {
+        let _ = writeln!(s, "{}. ![{stem}](figure6/{stem}.png)", (b'a' + k as u8) as char);
+    }
+    let _ = writeln!(s, "\nSurvey time: {secs:.1} s (render + both counters, all racks).");
+    s
+}

@@ -1,0 +1,222 @@
+//! The product counter (§2.4, Figures 5–6): from one colour frame that shows a
+//! rack's marker, the boxes in each of the rack's compartments, counted two ways.
+//!
+//! Where it sits: `sim ─► observe (render) ─► count ─► stock list ─► report`. It
+//! reads an image and the rack's geometry ([`RackGeometry`], from the world's
+//! parameters) and uses `observe::aruco` for the marker and `observe::barcode`
+//! for the labels.
+//!
+//! Owns: the paper's steps (a)–(h) (`blobs`), the label counter (`labels`), the
+//! rack's plane ↔ image mapping from the marker's homography (`homography`),
+//! which compartments are in view, and the intermediate images (Figure 6 panels).
+//! Scoring against ground truth is `score`, the only part that sees it.
+//!
+//! Must not: import `config`, read ground truth (`Warehouse::box_counts`, box
+//! positions, label ids) while counting, read or write files, or draw random
+//! numbers.
+
+pub mod blobs;
+pub mod homography;
+pub mod labels;
+pub mod score;
+pub mod settings;
+pub mod survey;
+
+use image::{GrayImage, RgbImage};
+
+use crate::observe::aruco::{to_gray, Detector, DetectorParams};
+use crate::observe::barcode::Code;
+
+pub use homography::Homography;
+
+/// What the counter knows of a rack: its face size, its compartments and where its
+/// marker sits (all from the world's parameters, none from the boxes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RackGeometry {
+    pub width_m: f64,
+    pub height_m: f64,
+    pub bays: usize,
+    pub levels: usize,
+    pub marker_side_m: f64,
+    pub marker_margin_m: f64,
+    /// Box label size (width, height), for the label finder's size filter.
+    pub label_size_m: [f64; 2],
+}
+
+impl RackGeometry {
+    pub fn from_world(w: &crate::sim::settings::WorldConfig) -> RackGeometry {
+        RackGeometry {
+            width_m: w.rack_width_m,
+            height_m: w.rack_height_m,
+            bays: w.rack_bays,
+            levels: w.rack_levels,
+            marker_side_m: w.marker_side_m,
+            marker_margin_m: w.marker_margin_m,
+            label_size_m: w.label_size_m,
+        }
+    }
+
+    /// The marker's corners on the rack face, in the face frame (metres; x right
+    /// from the face's left edge as seen facing it, y up from the floor), in the
+    /// detector's order (clockwise from the top-left).
+    pub fn marker_plane_corners(&self) -> [[f64; 2]; 4] {
+        let (r, t, s) = (self.width_m - self.marker_margin_m, self.height_m - self.marker_margin_m, self.marker_side_m);
+        [[r - s, t], [r, t], [r, t - s], [r - s, t - s]]
+    }
+
+    /// Compartment (bay, level)'s rectangle on the face: [x0, y0, x1, y1] (metres).
+    pub fn compartment(&self, bay: usize, level: usize) -> [f64; 4] {
+        let (bw, lh) = (self.width_m / self.bays as f64, self.height_m / self.levels as f64);
+        [bay as f64 * bw, level as f64 * lh, (bay + 1) as f64 * bw, (level + 1) as f64 * lh]
+    }
+
+    /// The compartment holding face point `p`, if any.
+    pub fn compartment_at(&self, p: [f64; 2]) -> Option<(usize, usize)> {
+        if !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] < self.width_m && p[1] < self.height_m) {
+            return None;
+        }
+        let bay = ((p[0] / self.width_m * self.bays as f64) as usize).min(self.bays - 1);
+        let level = ((p[1] / self.height_m * self.levels as f64) as usize).min(self.levels - 1);
+        Some((bay, level))
+    }
+}
+
+/// Counter settings (`count:` section of an inventory file, see `settings`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CountParams {
+    /// Step (e): a pixel is "box" where its chroma (max − min of R, G, B) is at least this.
+    pub chroma_threshold: u8,
+    /// Step (f): Gaussian blur sigma, pixels.
+    pub blur_sigma_px: f32,
+    /// Step (g): closing radius, in metres on the rack face (converted with the
+    /// homography's scale).
+    pub close_m: f64,
+    /// Step (h): smallest blob, as a fraction of the smallest box front (0.10 × 0.15 m).
+    pub min_blob_frac: f64,
+    /// Compartment insets (metres) that leave out the shelf board at the bottom
+    /// and the uprights at the sides.
+    pub inset_bottom_m: f64,
+    pub inset_side_m: f64,
+}
+
+impl Default for CountParams {
+    fn default() -> Self {
+        CountParams { chroma_threshold: 24, blur_sigma_px: 1.5, close_m: 0.005, min_blob_frac: 0.3, inset_bottom_m: 0.035, inset_side_m: 0.015 }
+    }
+}
+
+/// Smallest box front the world makes (width × height, m²), for the blob area filter.
+pub const SMALLEST_BOX_FRONT_M2: f64 = 0.10 * 0.15;
+
+/// One compartment's counts in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompartmentCount {
+    pub bay: usize,
+    pub level: usize,
+    /// Whether the whole compartment is inside the frame (else its counts are not given).
+    pub seen: bool,
+    pub blobs: usize,
+    pub labels: usize,
+}
+
+/// A decoded label and where it was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelRead {
+    pub code: Code,
+    /// (bay, level) of the compartment its centre falls in, if any.
+    pub compartment: Option<(usize, usize)>,
+}
+
+/// The intermediate images of Figure 6: (a) frame with the marker outlined, (b)
+/// rack mask, (c) frame AND mask, (d) grey (chroma), (e) threshold, (f) blur,
+/// (g) closing, (h) inverted with the blobs outlined.
+#[derive(Debug, Clone)]
+pub struct Panels {
+    pub a_marker: RgbImage,
+    pub b_mask: GrayImage,
+    pub c_masked: RgbImage,
+    pub d_gray: GrayImage,
+    pub e_threshold: GrayImage,
+    pub f_blur: GrayImage,
+    pub g_close: GrayImage,
+    pub h_blobs: RgbImage,
+}
+
+impl Panels {
+    /// (file stem, image) for each panel, in order a–h.
+    pub fn named(&self) -> Vec<(&'static str, image::DynamicImage)> {
+        use image::DynamicImage as D;
+        vec![
+            ("a_marker", D::ImageRgb8(self.a_marker.clone())),
+            ("b_mask", D::ImageLuma8(self.b_mask.clone())),
+            ("c_masked", D::ImageRgb8(self.c_masked.clone())),
+            ("d_gray", D::ImageLuma8(self.d_gray.clone())),
+            ("e_threshold", D::ImageLuma8(self.e_threshold.clone())),
+            ("f_blur", D::ImageLuma8(self.f_blur.clone())),
+            ("g_close", D::ImageLuma8(self.g_close.clone())),
+            ("h_blobs", D::ImageRgb8(self.h_blobs.clone())),
+        ]
+    }
+}
+
+/// What counting one rack in one frame gives.
+#[derive(Debug, Clone)]
+pub enum RackOutcome {
+    /// The rack's marker was not detected: nothing is known (never "zero boxes").
+    NotFound,
+    Counted(RackCount),
+}
+
+#[derive(Debug, Clone)]
+pub struct RackCount {
+    pub marker_corners: [[f64; 2]; 4],
+    pub homography: Homography,
+    /// Bay-major: index bay · levels + level.
+    pub compartments: Vec<CompartmentCount>,
+    pub labels: Vec<LabelRead>,
+    pub panels: Option<Panels>,
+}
+
+/// Count the boxes of the rack whose marker id is `marker_id` in `frame`.
+/// `panels` keeps the intermediate images.
+pub fn count_rack(frame: &RgbImage, marker_id: usize, geom: &RackGeometry, params: &CountParams, panels: bool) -> RackOutcome {
+    let gray = to_gray(frame);
+    // (a) the marker.
+    let dets = Detector::new(DetectorParams::refined()).detect(&gray);
+    let Some(det) = dets.iter().find(|d| d.id == marker_id) else { return RackOutcome::NotFound };
+    let Some(h) = Homography::from_points(&geom.marker_plane_corners(), &det.corners) else { return RackOutcome::NotFound };
+    let (w, hgt) = frame.dimensions();
+    let mut compartments = Vec::with_capacity(geom.bays * geom.levels);
+    for bay in 0..geom.bays {
+        for level in 0..geom.levels {
+            let seen = compartment_quad(geom, &h, bay, level, 0.0, 0.0)
+                .is_some_and(|q| q.iter().all(|p| p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= (w - 1) as f64 && p[1] <= (hgt - 1) as f64));
+            compartments.push(CompartmentCount { bay, level, seen, blobs: 0, labels: 0 });
+        }
+    }
+    let blob = blobs::count_blobs(frame, &det.corners, geom, &h, params, panels);
+    for (c, &n) in compartments.iter_mut().zip(&blob.per_compartment) {
+        c.blobs = n;
+    }
+    let labels = labels::read_labels(&gray, geom, &h);
+    for l in &labels {
+        if let Some((bay, level)) = l.compartment {
+            if let Some(c) = compartments.get_mut(bay * geom.levels + level) {
+                c.labels += 1;
+            }
+        }
+    }
+    for c in compartments.iter_mut().filter(|c| !c.seen) {
+        c.blobs = 0;
+        c.labels = 0;
+    }
+    RackOutcome::Counted(RackCount { marker_corners: det.corners, homography: h, compartments, labels, panels: blob.panels })
+}
+
+/// Compartment (bay, level)'s outline in the image, inset by `bottom` and `side`
+/// metres, corners in the order bottom-left, bottom-right, top-right, top-left.
+pub fn compartment_quad(geom: &RackGeometry, h: &Homography, bay: usize, level: usize, bottom: f64, side: f64) -> Option<[[f64; 2]; 4]> {
+    let [x0, y0, x1, y1] = geom.compartment(bay, level);
+    let (x0, x1, y0) = (x0 + side, x1 - side, y0 + bottom);
+    Some([h.to_image([x0, y0])?, h.to_image([x1, y0])?, h.to_image([x1, y1])?, h.to_image([x0, y1])?])
+}
