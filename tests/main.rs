@@ -4,6 +4,7 @@
 mod architecture;
 mod bounded_memory;
 mod cli;
+mod count;
 mod determinism;
 mod hostile;
 mod images;

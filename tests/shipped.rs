@@ -21,9 +21,25 @@ fn every_shipped_experiment_validates() {
     let files = yaml_files(&root().join("experiments"));
     assert!(files.len() >= 6, "{files:?}");
     for f in files {
-        let exp = config::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-        assert_eq!(exp.name, f.file_stem().unwrap().to_string_lossy(), "{}: name matches the file", f.display());
+        // Inventory files (`vfmbench count`) have a top-level `count:` section.
+        let is_inventory = std::fs::read_to_string(&f).unwrap().lines().any(|l| l.starts_with("count:"));
+        let name = if is_inventory {
+            config::inventory::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display())).name
+        } else {
+            config::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display())).name
+        };
+        assert_eq!(name, f.file_stem().unwrap().to_string_lossy(), "{}: name matches the file", f.display());
     }
+}
+
+#[test]
+fn the_shipped_inventory_is_the_count_defaults_on_the_paper_world() {
+    let inv = config::inventory::load(&root().join("experiments/inventory.yaml")).unwrap();
+    assert_eq!(inv.count, vfmbench::count::settings::CountConfig::default());
+    let paper = config::load(&root().join("experiments/paper.yaml")).unwrap();
+    let Source::Simulate(sim) = &paper.source else { panic!("paper.yaml simulates") };
+    assert_eq!(inv.world, sim.world, "the inventory surveys the paper's world");
+    assert_eq!(inv.seed, paper.seed, "and the same boxes");
 }
 
 #[test]

@@ -6,7 +6,9 @@
 //! with an area filter), each assigned to the compartment its centroid falls in.
 //!
 //! One departure from the paper, measured: (d) is the pixel's chroma (max − min
-//! of R, G, B), not its luma. In luma the grey back panel (≈ 160 × shade) lies
+//! of R, G, B), set to 0 on the shelving's own paint (its hues and saturation,
+//! `CountParams::rack_paint_rgb`: the beams' tops and the uprights' inner sides
+//! show inside an empty compartment), not its luma. In luma the grey back panel (≈ 160 × shade) lies
 //! between the cardboard browns (≈ 140) and the light and yellow boxes (≈ 185–195),
 //! so no single threshold separates boxes from the rack; in chroma the panel is
 //! ≈ 2 and every box colour ≥ 33.
@@ -58,13 +60,22 @@ pub fn count_blobs(frame: &RgbImage, marker: &[[f64; 2]; 4], geom: &RackGeometry
         }
     }
     // (c) AND, (d) chroma.
+    let paint: Vec<(f64, f64)> = p.rack_paint_rgb.iter().map(|c| super::hue_sat(*c)).collect();
+    let is_paint = |rgb: [u8; 3]| {
+        let (h, s) = super::hue_sat(rgb);
+        paint.iter().any(|&(ph, ps)| {
+            let dh = (h - ph).abs();
+            dh.min(360.0 - dh) <= 12.0 && s >= ps - 0.05
+        })
+    };
     let mut masked = RgbImage::new(w, hgt);
     let mut gray = GrayImage::new(w, hgt);
     for ((m, src), (dst, g)) in mask.pixels().zip(frame.pixels()).zip(masked.pixels_mut().zip(gray.pixels_mut())) {
         if m[0] > 0 {
             *dst = *src;
             let [r, gg, b] = src.0;
-            g[0] = r.max(gg).max(b) - r.min(gg).min(b);
+            // The rack's own paint is no box: chroma 0.
+            g[0] = if is_paint(src.0) { 0 } else { r.max(gg).max(b) - r.min(gg).min(b) };
         }
     }
     // (e) threshold, (f) blur, (g) closing.

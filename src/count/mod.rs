@@ -97,12 +97,44 @@ pub struct CountParams {
     /// and the uprights at the sides.
     pub inset_bottom_m: f64,
     pub inset_side_m: f64,
+    /// The shelving's paint (uprights, beams): pixels of these hues (±12°) and at
+    /// least their saturation less 0.05 are rack, not box, in step (e). Shading
+    /// scales R, G and B alike, so hue and saturation survive it.
+    pub rack_paint_rgb: Vec<[u8; 3]>,
 }
 
 impl Default for CountParams {
     fn default() -> Self {
-        CountParams { chroma_threshold: 24, blur_sigma_px: 1.5, close_m: 0.005, min_blob_frac: 0.3, inset_bottom_m: 0.035, inset_side_m: 0.015 }
+        CountParams {
+            chroma_threshold: 24,
+            blur_sigma_px: 1.5,
+            close_m: 0.005,
+            min_blob_frac: 0.3,
+            inset_bottom_m: 0.035,
+            inset_side_m: 0.015,
+            // Blue uprights and orange beams, the usual pallet-racking colours (and
+            // the renderer's).
+            rack_paint_rgb: vec![[35, 75, 150], [215, 110, 35]],
+        }
     }
+}
+
+/// Hue (degrees) and saturation (0–1) of an RGB colour.
+pub fn hue_sat(rgb: [u8; 3]) -> (f64, f64) {
+    let [r, g, b] = rgb.map(f64::from);
+    let (mx, mn) = (r.max(g).max(b), r.min(g).min(b));
+    if mx <= 0.0 || mx == mn {
+        return (0.0, 0.0);
+    }
+    let d = mx - mn;
+    let h = if mx == r {
+        60.0 * ((g - b) / d).rem_euclid(6.0)
+    } else if mx == g {
+        60.0 * ((b - r) / d + 2.0)
+    } else {
+        60.0 * ((r - g) / d + 4.0)
+    };
+    (h, d / mx)
 }
 
 /// Smallest box front the world makes (width × height, m²), for the blob area filter.
@@ -219,4 +251,83 @@ pub fn compartment_quad(geom: &RackGeometry, h: &Homography, bay: usize, level: 
     let [x0, y0, x1, y1] = geom.compartment(bay, level);
     let (x0, x1, y0) = (x0 + side, x1 - side, y0 + bottom);
     Some([h.to_image([x0, y0])?, h.to_image([x1, y0])?, h.to_image([x1, y1])?, h.to_image([x0, y1])?])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::settings::CountConfig;
+    use super::survey::{build_world, survey};
+    use super::*;
+    use crate::sim::settings::WorldConfig;
+
+    fn counted(o: &RackOutcome) -> &RackCount {
+        match o {
+            RackOutcome::Counted(rc) => rc,
+            RackOutcome::NotFound => panic!("rack not found"),
+        }
+    }
+
+    #[test]
+    fn a_rendered_rack_counts_as_box_counts_says_and_its_labels_round_trip() {
+        let wc = WorldConfig::default();
+        let world = build_world(2023, &wc).unwrap();
+        let frames = survey(&world, &wc, &CountConfig::default(), &[22], Some(22), &|| {});
+        let f = &frames[0];
+        let rc = counted(&f.outcome);
+        let truth = world.box_counts();
+        for c in &rc.compartments {
+            assert!(c.seen, "compartment ({}, {}) in view", c.bay, c.level);
+            assert_eq!(c.labels, truth[22][c.bay][c.level], "labels in ({}, {})", c.bay, c.level);
+            assert!(c.blobs >= 1 && c.blobs <= truth[22][c.bay][c.level], "blobs merge, never split here: ({}, {})", c.bay, c.level);
+        }
+        // Encode → render → decode: every label read is the id printed on a box of
+        // this rack, in the compartment the box stands in.
+        let ids: Vec<(String, (usize, usize))> = world.boxes.iter().filter(|b| b.rack == 22).map(|b| (b.stock_id(), (b.bay, b.level))).collect();
+        assert_eq!(rc.labels.len(), ids.len());
+        for l in &rc.labels {
+            let (_, comp) = ids.iter().find(|(t, _)| *t == l.code.text).unwrap_or_else(|| panic!("{} is no box of rack 22", l.code.text));
+            assert_eq!(l.compartment, Some(*comp), "{}", l.code.text);
+        }
+        let panels = rc.panels.as_ref().expect("panels kept for the Figure 6 rack");
+        assert_eq!(panels.named().len(), 8);
+        assert!(panels.b_mask.pixels().any(|p| p[0] == 255) && panels.b_mask.pixels().any(|p| p[0] == 0));
+    }
+
+    #[test]
+    fn an_empty_rack_counts_zero_and_a_frame_without_its_marker_is_not_found() {
+        let wc = WorldConfig { boxes: 0, ..WorldConfig::default() };
+        let world = build_world(1, &wc).unwrap();
+        let cfg = CountConfig { camera: settings::CountCamera { resolution_px: [1600, 1200], hfov_deg: 90.0 }, ..CountConfig::default() };
+        let f = &survey(&world, &wc, &cfg, &[22], None, &|| {})[0];
+        let rc = counted(&f.outcome);
+        assert_eq!(rc.compartments.len(), 6);
+        assert!(rc.compartments.iter().all(|c| c.seen && c.blobs == 0 && c.labels == 0), "{:?}", rc.compartments);
+        // The frame shows rack 22's marker, not rack 3's; a blank frame shows none.
+        assert!(matches!(count_rack(&f.image, 3, &RackGeometry::from_world(&wc), &CountParams::default(), false), RackOutcome::NotFound));
+        let blank = RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
+        assert!(matches!(count_rack(&blank, 22, &RackGeometry::from_world(&wc), &CountParams::default(), false), RackOutcome::NotFound));
+    }
+
+    #[test]
+    fn compartments_outside_the_frame_are_not_seen_and_counting_is_deterministic() {
+        let wc = WorldConfig::default();
+        let world = build_world(2023, &wc).unwrap();
+        // A narrow lens from close up: the marker (upper right) is in view, the left bay is not.
+        let cfg = CountConfig {
+            standoff_m: 1.2,
+            height_m: 1.5,
+            camera: settings::CountCamera { resolution_px: [1600, 1200], hfov_deg: 60.0 },
+            ..CountConfig::default()
+        };
+        let a = survey(&world, &wc, &cfg, &[22], None, &|| {});
+        let rc = counted(&a[0].outcome);
+        assert!(rc.compartments.iter().any(|c| !c.seen), "{:?}", rc.compartments);
+        assert!(rc.compartments.iter().filter(|c| !c.seen).all(|c| c.blobs == 0 && c.labels == 0));
+        let rows = score::rack_rows(22, &a[0].outcome, &a[0].truth);
+        assert!(rows.iter().filter(|r| r.seen == 0).all(|r| r.blob_count.is_none() && r.label_count.is_none()), "not seen is not zero");
+        let b = survey(&world, &wc, &cfg, &[22], None, &|| {});
+        assert_eq!(a[0].image, b[0].image);
+        assert_eq!(rc.compartments, counted(&b[0].outcome).compartments);
+        assert_eq!(rc.labels, counted(&b[0].outcome).labels);
+    }
 }
