@@ -14,7 +14,10 @@
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). `pose` estimates the pose geometrically
 //! from the detections (PnP with the marker map, no training); `eval` scores it
-//! beside the models. Only `cli`, `dataset` and `report` touch the
+//! beside the models. `count` is the product counter (§2.4): from rendered
+//! survey frames (`observe::render`) it counts the boxes per compartment (the
+//! paper's blob pipeline, and the Data Matrix labels read with
+//! `observe::barcode`), scored against the world in `count::score`. Only `cli`, `dataset` and `report` touch the
 //! filesystem (writing through `io`); everything else is pure and deterministic
 //! given the experiment seed (`rng`).
 //!

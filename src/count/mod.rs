@@ -196,7 +196,7 @@ impl Panels {
 pub enum RackOutcome {
     /// The rack's marker was not detected: nothing is known (never "zero boxes").
     NotFound,
-    Counted(RackCount),
+    Counted(Box<RackCount>),
 }
 
 #[derive(Debug, Clone)]
@@ -242,7 +242,7 @@ pub fn count_rack(frame: &RgbImage, marker_id: usize, geom: &RackGeometry, param
         c.blobs = 0;
         c.labels = 0;
     }
-    RackOutcome::Counted(RackCount { marker_corners: det.corners, homography: h, compartments, labels, panels: blob.panels })
+    RackOutcome::Counted(Box::new(RackCount { marker_corners: det.corners, homography: h, compartments, labels, panels: blob.panels }))
 }
 
 /// Compartment (bay, level)'s outline in the image, inset by `bottom` and `side`

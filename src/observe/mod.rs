@@ -7,6 +7,8 @@
 //! unoccluded, inside the image, large enough), optional pixel noise and random
 //! dropout. `rendered` draws the camera image (`render`) and runs the pure-Rust
 //! ArUco detector (`aruco`) on it. [`Observer`] is the one the configuration asks for.
+//! `barcode` encodes the boxes' label symbols and reads barcodes in an image (for
+//! the renderer, the `labels` command and the product counter).
 //!
 //! Must not: encode features (that is `features`) or keep state between frames.
 
