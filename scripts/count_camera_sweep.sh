@@ -17,7 +17,8 @@ for res in "1600 1200" "2400 1800" "3200 2400" "4000 3000" "5200 3900"; do
 import json, sys
 r = json.load(open(sys.argv[1]))
 l = r["labels"]; c = {x["counter"]: x for x in r["counters"]}
-print(f'{sys.argv[2]},{sys.argv[3]},{sys.argv[4]},{l["in_view"]},{l["read_right"]},{l["read_rate_pct"]:.1f},{l["wrong_reads"]},{c["blobs"]["exact_pct"]:.1f},{c["labels"]["exact_pct"]:.1f},{c["labels"]["compartments_seen"]}')
+f = lambda v: "" if v is None else f"{v:.1f}"  # NaN (nothing seen) is null in run.json
+print(f'{sys.argv[2]},{sys.argv[3]},{sys.argv[4]},{l["in_view"]},{l["read_right"]},{f(l["read_rate_pct"])},{l["wrong_reads"]},{f(c["blobs"]["exact_pct"])},{f(c["labels"]["exact_pct"])},{c["labels"]["compartments_seen"]}')
 PY
   done
 done
