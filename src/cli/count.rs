@@ -109,7 +109,10 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
         "survey_seconds": secs,
     });
     files.push(("run.json".into(), (serde_json::to_string_pretty(&run)? + "\n").into_bytes()));
-    files.push(("report.md".into(), report(&inv, &counts, &summary, &lsum, &not_found, a.figure6, secs).into_bytes()));
+    let file_name = path.file_name().map_or_else(|| a.file.clone(), |f| f.to_string_lossy().into_owned());
+    let racks_arg = a.racks.as_ref().map_or(String::new(), |r| format!(" --racks {}", r.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")));
+    let command = format!("vfmbench count {file_name} --figure6 {}{racks_arg}", a.figure6);
+    files.push(("report.md".into(), report(&inv, &command, &counts, &summary, &lsum, &not_found, a.figure6, secs).into_bytes()));
     let dir = a.results.join(&inv.name);
     write_dir_atomic(&dir, &files).with_context(|| format!("writing {}", dir.display()))?;
     say!("{}: {} racks, labels read {}/{} ({} wrong)", dir.display(), frames.len(), lsum.read_right, lsum.in_view, lsum.wrong_reads);
@@ -119,8 +122,10 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn report(
     inv: &inventory::Inventory,
+    command: &str,
     rows: &[CompartmentRow],
     summary: &[crate::count::score::CounterSummary],
     l: &crate::count::score::LabelSummary,
@@ -131,6 +136,7 @@ fn report(
     let mut s = String::new();
     let c = &inv.count;
     let _ = writeln!(s, "# Product counter: {}\n", inv.name);
+    let _ = writeln!(s, "Made by `{command}`. The positioning camera of the experiments (320 × 240) gives a label module 0.2 px and reads no label; see notes/README-count.md for the camera the counter needs.\n");
     let _ = writeln!(
         s,
         "Survey: one frame per rack, {} m from its face, {} m up; counting camera {} × {} px, {}° horizontal field of view; labels {} × {} mm Data Matrix.\n",
