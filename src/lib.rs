@@ -14,9 +14,13 @@
 //! `generate` strings the first half together (settings → dataset); `eval::run`
 //! the second (dataset → run record). `pose` estimates the pose geometrically
 //! from the detections (PnP with the marker map, no training); `eval` scores it
-//! beside the models. `footage` is the way in for real recordings: camera,
-//! marker-map and pose files, and images → detections → the same dataset
-//! schema. Only `cli`, `dataset` and `report` touch the
+//! beside the models. `count` is the product counter (§2.4): from rendered
+//! survey frames (`observe::render`) it counts the boxes per compartment (the
+//! paper's blob pipeline, and the Data Matrix labels read with
+//! `observe::barcode`), scored against the world in `count::score`. `footage`
+//! is the way in for real recordings: camera, marker-map and pose files, and
+//! images → detections → the same dataset schema. Only `cli`, `dataset`,
+//! `footage` (its files) and `report` touch the
 //! filesystem (writing through `io`); everything else is pure and deterministic
 //! given the experiment seed (`rng`).
 //!
@@ -29,6 +33,7 @@ pub mod angle;
 pub mod check;
 pub mod cli;
 pub mod config;
+pub mod count;
 pub mod dataset;
 pub mod eval;
 pub mod features;
