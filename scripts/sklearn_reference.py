@@ -23,14 +23,16 @@ Usage
     python3 scripts/sklearn_reference.py DATASET.csv --models knn,rf --targets x,yaw --cv 5
 
 Options: ``--models`` (comma list, default all: adaboost, adaboost_full_depth,
-mlp, knn, rf, xgboost, xgboost_pre1), ``--targets`` (x,y,z,yaw), ``--seeds N``,
+mlp, knn, rf, xgboost, svr, xgboost_pre1), ``--targets`` (x,y,z,yaw), ``--seeds N``,
 ``--model-seed S`` (first seed, default 0), ``--cv K`` (0 = none),
 ``--cv-seed``, ``--test-rows FILE``, ``--split-seed`` / ``--test-ratio`` (own
 split only), ``--single-predictions M`` (default 200), ``--save-predictions``
 (models whose test-row predictions go into the JSON; default ``knn``),
 ``--threads N`` (n_jobs for xgboost, rf and knn; default: library defaults),
 ``--paper-tables DIR`` (print the published values next to ours; default
-``paper_tables/`` next to this script, if present), ``--out FILE``.
+``paper_tables/`` next to this script, if present), ``--out FILE``,
+``--merge FILE`` (add this run's models to an existing reference JSON made on
+the same dataset and test rows, keeping everything else; see Output).
 
 Input
 -----
@@ -67,14 +69,16 @@ Protocol
   sub-parameters were used"): ``AdaBoostRegressor()`` (50 trees of depth 3,
   linear loss), ``MLPRegressor()`` (one hidden layer of 100 ReLU units, Adam,
   ``max_iter=200``), ``KNeighborsRegressor()`` (k=5, uniform, Euclidean),
-  ``RandomForestRegressor()`` (100 trees, all features), ``xgboost.XGBRegressor()``.
+  ``RandomForestRegressor()`` (100 trees, all features), ``xgboost.XGBRegressor()``,
+  ``SVR()`` (RBF, C=1, epsilon=0.1, gamma="scale", tol=1e-3, shrinking; the
+  paper's fifth method, §4, with no published row).
 * Variants: ``adaboost_full_depth`` =
   ``AdaBoostRegressor(estimator=DecisionTreeRegressor(max_depth=None))``;
   ``xgboost_pre1`` = ``XGBRegressor(max_depth=3, learning_rate=0.1)``.
 * Randomised families (adaboost, adaboost_full_depth, mlp, rf) are fitted once
   per seed ``model_seed .. model_seed+N-1`` (``random_state``) and summarised
   as mean and population standard deviation (ddof=0) over the seeds.
-  knn is deterministic; xgboost with its defaults (``subsample=1``, no column
+  knn and svr are deterministic; xgboost with its defaults (``subsample=1``, no column
   sampling, CPU ``hist``) is deterministic too, so both are fitted once.
 * ``--cv K``: ``KFold(K, shuffle=True, random_state=cv_seed)`` over the
   training rows, a new scaler fitted on each fold's training part; the same
@@ -127,6 +131,13 @@ the SHA-256 of the CSV it writes — rows, features), ``split`` (source,
 with ``summary`` (mean/std over runs) and ``runs`` (one per seed), and
 ``predictions[target][model]`` for ``--save-predictions`` models (first run,
 in ``test_rows`` order). A readable table is printed as well.
+
+``--merge FILE``: FILE must hold the same ``dataset.sha256`` and
+``split.test_rows``; this run's ``results``, ``predictions``, ``models`` and
+``warnings`` entries are added to FILE's (a model already in FILE is replaced),
+``generator.merged`` lists this run (argv, start, wall time, versions), and the
+result is written to ``--out`` (which may be FILE itself). The models run before
+stay as they were: nothing of theirs is recomputed.
 """
 
 from __future__ import annotations
@@ -156,6 +167,7 @@ from sklearn.model_selection import KFold
 from sklearn.neighbors import KNeighborsRegressor
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVR
 from sklearn.tree import DecisionTreeRegressor
 
 SCRIPT_VERSION = 1
@@ -203,6 +215,7 @@ FAMILIES = {
         Family("knn", "K-NN", False, "KNeighborsRegressor()", lambda **kw: KNeighborsRegressor(**kw), "n_jobs"),
         Family("rf", "RF", True, "RandomForestRegressor()", lambda **kw: RandomForestRegressor(**kw), "n_jobs"),
         Family("xgboost", "XGBoost", False, "xgboost.XGBRegressor()", lambda **kw: xgboost.XGBRegressor(**kw), "n_jobs"),
+        Family("svr", "SVM", False, "SVR()", lambda **kw: SVR(**kw)),
         Family(
             "xgboost_pre1",
             "XGBoost",
@@ -245,6 +258,11 @@ def model_info(model, name):
         depths = [int(e.get_depth()) for e in model.estimators_]
         info["tree_depth_mean"] = float(np.mean(depths))
         info["tree_depth_max"] = int(max(depths))
+    elif isinstance(model, SVR):
+        info["n_support"] = int(len(model.support_))
+        info["n_iter"] = int(np.asarray(model.n_iter_).ravel()[0])
+        info["gamma"] = float(model._gamma)
+        info["intercept"] = float(model.intercept_[0])
     elif isinstance(model, xgboost.XGBRegressor):
         cfg = json.loads(model.get_booster().save_config())
         learner = cfg["learner"]
@@ -458,6 +476,24 @@ def print_table(results, targets, models, paper, out=sys.stdout):
                 print(f"{'':<20} CV R2 {cv:.4f}, CV MAE {g('cv_mae_mean'):.4f}", file=out)
 
 
+# --------------------------------------------------------------------------- merge
+
+def merge_into(base, new, path):
+    """`new`'s models added to `base` (same dataset and test rows, checked)."""
+    if base.get("dataset", {}).get("sha256") != new["dataset"]["sha256"]:
+        sys.exit(f"{path}: made on another dataset (sha256 {base.get('dataset', {}).get('sha256')} vs {new['dataset']['sha256']})")
+    if base.get("split", {}).get("test_rows") != new["split"]["test_rows"]:
+        sys.exit(f"{path}: made with other test rows; --merge needs the same split")
+    for t, models in new["results"].items():
+        base.setdefault("results", {}).setdefault(t, {}).update(models)
+    for t, preds in new["predictions"].items():
+        base.setdefault("predictions", {}).setdefault(t, {}).update(preds)
+    base.setdefault("models", {}).update(new["models"])
+    base["warnings"] = base.get("warnings", []) + new["warnings"]
+    base["generator"].setdefault("merged", []).append({"argv": new["generator"]["argv"], "started_utc": new["generator"]["started_utc"], "wall_s": new["generator"]["wall_s"], "versions": new["versions"], "models": list(new["models"])})
+    return base
+
+
 # --------------------------------------------------------------------------- main
 
 def parse_args(argv):
@@ -476,6 +512,7 @@ def parse_args(argv):
     ap.add_argument("--save-predictions", default="knn", help="comma list of models whose test predictions go into the JSON ('' = none; default knn)")
     ap.add_argument("--threads", type=int, help="n_jobs for xgboost, rf, knn (default: each library's default)")
     ap.add_argument("--paper-tables", type=Path, default=Path(__file__).resolve().parent.parent / "paper_tables", help="folder with table2_x.csv ... (printed next to the results)")
+    ap.add_argument("--merge", type=Path, help="existing reference JSON (same dataset and test rows) to add this run's models to")
     ap.add_argument("--out", type=Path, default=Path("sklearn_reference.json"), help="JSON output (default sklearn_reference.json)")
     a = ap.parse_args(argv)
     a.models = [m for m in a.models.split(",") if m]
@@ -561,6 +598,8 @@ def main(argv=None):
         "predictions": {t: p for t, p in predictions.items() if p},
         "warnings": wlog.as_list(),
     }
+    if args.merge:
+        doc = merge_into(json.loads(args.merge.read_text()), doc, args.merge)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(args.out.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1) + "\n")

@@ -5,7 +5,11 @@
 //!
 //! Bounds:
 //! - deterministic families: k-NN predictions equal scikit-learn's to 1e-9;
-//!   xgboost's R² and MAE equal xgboost's to 1e-6 (same arithmetic);
+//!   xgboost's R² and MAE equal xgboost's to 1e-6 (same arithmetic); SVR's
+//!   predictions are within 1 % of the test targets' standard deviation of
+//!   scikit-learn's (the same SMO, but a solution is only defined to the
+//!   stopping tolerance and the kernel cache is single precision), its R²
+//!   within 0.01 and its MAE within 1 %;
 //! - every family: |R²(ours) − R²(reference)| ≤ 0.01 and MAE within 5 %, where
 //!   for randomised families both sides are means over seeds. A bound that
 //!   small is only meaningful when the seed-to-seed spread allows it: where
@@ -32,7 +36,7 @@ fn reference() -> serde_json::Value {
 /// name for it, and how many seeds our side is averaged over. Every entry is
 /// listed by name; there is no fall-back, so a new entry (or family) without a
 /// reference fails the test instead of being checked against another's.
-const REFERENCES: [(&str, &str, usize); 7] = [
+const REFERENCES: [(&str, &str, usize); 8] = [
     ("adaboost", "adaboost", 20),
     ("adaboost_full_depth", "adaboost_full_depth", 6),
     ("mlp", "mlp", 6),
@@ -40,6 +44,7 @@ const REFERENCES: [(&str, &str, usize); 7] = [
     ("random_forest", "rf", 6),
     ("xgboost", "xgboost", 1),
     ("xgboost_pre1", "xgboost_pre1", 1),
+    ("svr", "svr", 1),
 ];
 
 /// The reference name and seed count of the entry named `name`.
@@ -52,7 +57,7 @@ fn reference_of(name: &str) -> Result<(&'static str, usize), String> {
 
 /// Our models, by the reference script's names.
 fn entries() -> Vec<(&'static str, ModelEntry, usize)> {
-    let yaml = "name: parity\nmodels:\n  - model: adaboost\n  - model: adaboost\n    name: adaboost_full_depth\n    max_depth: null\n  - model: mlp\n  - model: knn\n  - model: random_forest\n  - model: xgboost\n  - model: xgboost\n    name: xgboost_pre1\n    max_depth: 3\n    learning_rate: 0.1\n";
+    let yaml = "name: parity\nmodels:\n  - model: adaboost\n  - model: adaboost\n    name: adaboost_full_depth\n    max_depth: null\n  - model: mlp\n  - model: knn\n  - model: random_forest\n  - model: xgboost\n  - model: xgboost\n    name: xgboost_pre1\n    max_depth: 3\n    learning_rate: 0.1\n  - model: svr\n";
     let exp = config::parse(yaml, std::path::Path::new("parity.yaml")).unwrap();
     exp.models
         .into_iter()
@@ -105,6 +110,13 @@ fn every_family_matches_the_reference_libraries() {
                         assert!((a - b.as_f64().unwrap()).abs() <= 1e-9, "{} knn test row {k}: {a} vs {b}", t.name());
                     }
                 }
+                if name == "svr" {
+                    let theirs = rf["predictions"][t.name()]["svr"].as_array().unwrap();
+                    let bound = 0.01 * mean_std(&yte).1;
+                    for (k, (a, b)) in pred.iter().zip(theirs).enumerate() {
+                        assert!((a - b.as_f64().unwrap()).abs() <= bound, "{} svr test row {k}: {a} vs {b} (bound {bound})", t.name());
+                    }
+                }
                 r2s.push(r2(&yte, &pred));
                 maes.push(mae(&yte, &pred));
             }
@@ -114,6 +126,8 @@ fn every_family_matches_the_reference_libraries() {
             let se = |a: f64, na: f64, b: f64, nb: f64| (a * a / na + b * b / nb).sqrt();
             let r2_bound = if deterministic { 1e-6 } else { 0.01f64.max(3.0 * se(our_r2_sd, n_seeds as f64, ref_r2_sd, ref_n)) };
             let mae_bound = if deterministic { 1e-6 * ref_mae } else { (0.05 * ref_mae).max(3.0 * se(our_mae_sd, n_seeds as f64, ref_mae_sd, ref_n)) };
+            // SVR: deterministic, but its solution is only defined to the stopping tolerance.
+            let (r2_bound, mae_bound) = if matches!(entry.params, ModelParams::Svr(_)) { (0.01, 0.01 * ref_mae) } else { (r2_bound, mae_bound) };
             let line = format!(
                 "{:<4} {:<20} R² {our_r2:.4} vs {ref_r2:.4} (Δ {:+.4}, bound {r2_bound:.4})  MAE {our_mae:.4} vs {ref_mae:.4} ({:+.1} %, bound {:.1} %)",
                 t.name(),

@@ -80,6 +80,21 @@ fn report_writes_tables_and_figures_from_results_only() {
 }
 
 #[test]
+fn report_lists_svr_under_other_models() {
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = "name: rep\nseed: 3\nflights: {count: 20, samples: 400}\nprotocol: {cv_folds: 0}\ntargets: [x]\nmodels:\n  - model: knn\n  - model: svr\n";
+    std::fs::write(tmp.path().join("rep.yaml"), yaml).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "rep.yaml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(tmp.path().join("results/rep/report.md")).unwrap();
+    let other = md.split("## Other models in this run").nth(1).expect("an Other models section");
+    assert!(other.contains("| x | `svr` | svr |"), "{md}");
+    assert!(other.contains("the paper's fifth method, the Support Vector Machine"), "{md}");
+    // Not compared with any published row.
+    assert!(!md.split("## Other models").next().unwrap_or("").contains("`svr`"), "{md}");
+}
+
+#[test]
 fn report_and_verify_refuse_a_folder_without_results() {
     let tmp = tempfile::tempdir().unwrap();
     for cmd in ["report", "verify"] {

@@ -34,7 +34,7 @@ fn defaults_fill_everything() {
     assert_eq!(e.protocol, ProtocolConfig::default());
     assert_eq!(e.targets, Target::ALL.to_vec());
     assert_eq!(e.yaw_encoding, YawEncoding::Degrees);
-    assert_eq!(e.models.iter().map(|m| m.params.family()).collect::<Vec<_>>(), crate::models::FAMILIES.to_vec());
+    assert_eq!(e.models.iter().map(|m| m.params.family()).collect::<Vec<_>>(), crate::models::DEFAULT_FAMILIES.to_vec());
     assert_eq!(e.results_dir(), Path::new("results/t"));
     // The name defaults to the file stem.
     assert_eq!(parse("seed: 1\n", Path::new("dir/x_axis.yaml")).unwrap().name, "x_axis");
@@ -238,7 +238,47 @@ fn pnp_entry_rules() {
     rejects("models:\n  - model: pnp\n    max_tilt_deg: 91\n", "models[0].max_tilt_deg", 3, "(0, 90]");
     rejects("models:\n  - model: pnp\n    max_tilt_deg: .nan\n", "models[0].max_tilt_deg", 3, "");
     rejects("models:\n  - model: pnp\n    n_neighbors: 3\n", "", 3, "max_tilt_deg");
-    rejects("models:\n  - model: pnpp\n", "models[0].model", 2, "adaboost, mlp, knn, random_forest, xgboost, pnp");
+    rejects("models:\n  - model: pnpp\n", "models[0].model", 2, "adaboost, mlp, knn, random_forest, xgboost, svr, pnp");
+}
+
+#[test]
+fn backend_rules() {
+    use crate::models::backend::Backend;
+    let e = parse_str("models:\n  - model: knn\n  - model: knn\n    backend: smartcore\n  - model: svr\n    C: 2\n    backend: linfa\n  - model: random_forest\n    backend: smartcore\n    name: rf_sc\n").unwrap();
+    let got: Vec<(&str, Backend)> = e.models.iter().map(|m| (m.name.as_str(), m.backend)).collect();
+    assert_eq!(got, vec![("knn", Backend::Vfmbench), ("knn_smartcore", Backend::Smartcore), ("svr_linfa", Backend::Linfa), ("rf_sc", Backend::Smartcore)]);
+    assert!(matches!(&e.models[2].params, crate::models::ModelParams::Svr(p) if p.c == 2.0), "hyper-parameters after `backend:` reach the family");
+    let e = parse_str("models:\n  - model: knn\n    backend: vfmbench\n").unwrap();
+    assert_eq!((e.models[0].name.as_str(), e.models[0].backend), ("knn", Backend::Vfmbench), "the default backend keeps the family's name");
+    rejects("models:\n  - model: knn\n    backend: sklearn\n", "models[0].backend", 3, "must be one of: vfmbench, smartcore, linfa");
+    rejects(
+        "models:\n  - model: adaboost\n    backend: linfa\n",
+        "models[0].backend",
+        3,
+        "linfa has no `adaboost` implementation here; backends with one: vfmbench",
+    );
+    rejects("models:\n  - model: knn\n    backend: linfa\n    backend: smartcore\n", "", 4, "duplicate");
+    rejects("models:\n  - model: knn\n    n_neighbors: 3\n    backend: linfa\n    backend: linfa\n", "", 5, "duplicate");
+    // Like `name:`, `backend:` may come anywhere, even before `model:`.
+    assert_eq!(parse_str("models:\n  - backend: linfa\n    model: knn\n").unwrap().models[0].name, "knn_linfa");
+    rejects("models:\n  - model: knn\n    backend: linfa\n  - model: knn\n    name: knn_linfa\n", "models[1].name", 5, "must be unique");
+    if cfg!(feature = "ecosystem") {
+        rejects(
+            "models:\n  - model: random_forest\n    bootstrap: false\n    backend: smartcore\n",
+            "models[0].backend",
+            4,
+            "smartcore cannot honour this entry's `bootstrap`",
+        );
+        rejects("models:\n  - model: svr\n    kernel: sigmoid\n    backend: linfa\n", "models[0].backend", 4, "linfa cannot honour this entry's `kernel`");
+        rejects(
+            "models:\n  - model: svr\n    max_iter: 10\n    backend: smartcore\n",
+            "models[0].backend",
+            4,
+            "smartcore cannot honour this entry's `max_iter`",
+        );
+    } else {
+        rejects("models:\n  - model: knn\n    backend: linfa\n", "models[0].backend", 3, "without the `ecosystem` cargo feature");
+    }
 }
 
 #[test]

@@ -113,6 +113,14 @@ pub struct FoldResult {
     pub predict_s: f64,
 }
 
+fn vfmbench_backend() -> String {
+    "vfmbench".into()
+}
+
+fn is_vfmbench(b: &str) -> bool {
+    b == "vfmbench"
+}
+
 /// One target × model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelResult {
@@ -122,6 +130,10 @@ pub struct ModelResult {
     pub model: String,
     /// The YAML `model:` family.
     pub family: String,
+    /// Who implemented it (`vfmbench`, `smartcore`, `linfa`); records
+    /// without the field are vfmbench's, and vfmbench rows do not write it.
+    #[serde(default = "vfmbench_backend", skip_serializing_if = "is_vfmbench")]
+    pub backend: String,
     /// The paper's row label for the family.
     pub label: String,
     pub params: serde_json::Value,

@@ -281,6 +281,7 @@ fn model_result(
         target: t.name().into(),
         model: m.name.clone(),
         family: m.params.family().into(),
+        backend: m.backend.name().into(),
         label: m.params.label().into(),
         params: m.params.params_json(),
         holdout,
@@ -317,7 +318,7 @@ fn fit_predict_target(
 fn fit_predict(m: &crate::models::ModelEntry, prep: &Prepared, y: &[f64], seed: u64) -> Result<(Vec<f64>, f64, f64), ModelError> {
     let ytr = pick(y, &prep.train_rows);
     let t0 = Instant::now();
-    let model = m.params.fit(&prep.train, &ytr, seed)?;
+    let model = m.fit(&prep.train, &ytr, seed)?;
     let fit_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let pred = model.predict(&prep.test)?;

@@ -58,9 +58,11 @@ fn check(case: &str, x: &Matrix, y: &[f64], q: &Matrix, expect: impl Fn(&str) ->
     checked
 }
 
-/// Families whose models cannot tell identical rows apart by construction.
+/// Families whose models cannot tell identical rows apart by construction,
+/// bit for bit (the SVR cannot either, but its prediction K(q, x)·Σ(α − α*) + b
+/// carries the rounding of Σ(α − α*) ≈ 0: equal to ~1e-15, not bit for bit).
 fn splits_or_neighbours(f: &str) -> bool {
-    f != "mlp"
+    f != "mlp" && f != "svr"
 }
 
 #[test]
@@ -114,7 +116,8 @@ fn features_near_the_f64_limit() {
     for (case, amp) in [("x near ±1e300", 1e300), ("x near ±f64::MAX", f64::MAX), ("x near ±1e39", 1e39)] {
         let x = random(30, 3, 2, amp);
         check(case, &x, &y, &random(10, 3, 3, amp), |f| match f {
-            "knn" => Expect::Finite,
+            // The RBF kernel of rows that far apart is exp(-inf) = 0: f = b.
+            "knn" | "svr" => Expect::Finite,
             // Activations of 1e39-sized inputs stay finite; of 1e300 ones they do not.
             "mlp" if amp > 1e200 => Expect::Refused("became inf"),
             "mlp" => Expect::Finite,

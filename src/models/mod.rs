@@ -12,18 +12,23 @@
 //! (standardisation is `protocol`'s job — models see what they are given).
 //!
 //! Adding a family = one file here + one line in [`registry`]'s `families!` list.
+//! Other implementations of a family (smartcore, linfa) are [`backend`]s.
 
 pub mod adaboost;
+pub mod backend;
+#[cfg(feature = "ecosystem")]
+pub mod ecosystem;
 #[cfg(test)]
 mod hostile_tests;
 pub mod knn;
 pub mod mlp;
 pub mod random_forest;
 pub mod registry;
+pub mod svr;
 pub mod tree;
 pub mod xgboost;
 
-pub use registry::{Family, ModelEntry, ModelParams, FAMILIES};
+pub use registry::{Family, ModelEntry, ModelParams, DEFAULT_FAMILIES, FAMILIES};
 
 use crate::matrix::Matrix;
 

@@ -2,8 +2,11 @@
 //! checked [`ModelParams`] and from there to a fitted [`Regressor`].
 //!
 //! A `models:` entry is a mapping whose first key is `model:` (the family);
-//! `name:` (the row label in results, default: the family name) may come
-//! anywhere; every other key is one of the family's hyper-parameters:
+//! `name:` (the row label in results, default: the family name, or
+//! `{family}_{backend}` for a non-default backend) and `backend:` (who
+//! implements it: `vfmbench` (default), `smartcore`, `linfa`; see
+//! [`super::backend`]) may come anywhere; every other key is one of the
+//! family's hyper-parameters:
 //!
 //! ```yaml
 //! models:
@@ -22,6 +25,7 @@ use std::fmt;
 use serde::de::{self, DeserializeOwned, DeserializeSeed, IntoDeserializer, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+use super::backend::{self, Backend, BACKENDS};
 use super::{ModelError, Regressor};
 use crate::check::ConfigError;
 use crate::check::{pos_of, valid_name, Checker, Sp, NAME_RULE};
@@ -152,7 +156,13 @@ families! {
     Knn => knn::Knn,
     RandomForest => random_forest::RandomForest,
     XgBoost => xgboost::XgBoost,
+    Svr => svr::Svr,
 }
+
+/// The families an experiment without `models:` runs: the paper's Table 2
+/// rows. `svr` (the paper's SVM, §4, with no published row) is registered but
+/// only runs when listed, so omitting `models:` keeps giving the same results.
+pub const DEFAULT_FAMILIES: &[&str] = &["adaboost", "mlp", "knn", "random_forest", "xgboost"];
 
 /// The geometric baseline's `model:` name (see [`ModelParams::Pnp`]).
 pub const PNP: &str = "pnp";
@@ -199,20 +209,32 @@ pub struct ModelEntry {
     /// Unique within the experiment; the row key in results.
     pub name: String,
     pub params: ModelParams,
+    /// Who implements it ([`Backend::Vfmbench`] unless the entry says otherwise).
+    pub backend: Backend,
 }
 
 impl ModelEntry {
     pub fn defaults(family: &str) -> Option<ModelEntry> {
-        Some(ModelEntry { name: family.to_string(), params: ModelParams::default_for(family)? })
+        Some(ModelEntry { name: family.to_string(), params: ModelParams::default_for(family)?, backend: Backend::Vfmbench })
+    }
+
+    /// Fit this entry (its family, by its backend) on `x`, `y` with `seed`.
+    pub fn fit(&self, x: &Matrix, y: &[f64], seed: u64) -> Result<Box<dyn Regressor>, ModelError> {
+        backend::fit(self.backend, &self.params, x, y, seed)
     }
 }
 
 impl Serialize for ModelEntry {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("ModelEntry", 3)?;
+        let n = if self.backend == Backend::Vfmbench { 3 } else { 4 };
+        let mut st = s.serialize_struct("ModelEntry", n)?;
         st.serialize_field("name", &self.name)?;
         st.serialize_field("model", self.params.family())?;
+        // Only a non-default backend is written: records of vfmbench rows stay as they were.
+        if self.backend != Backend::Vfmbench {
+            st.serialize_field("backend", self.backend.name())?;
+        }
         st.serialize_field("params", &self.params.params_json())?;
         st.end()
     }
@@ -223,17 +245,19 @@ impl Serialize for ModelEntry {
 pub struct RawModelEntry {
     pub model: Option<Sp<String>>,
     pub name: Option<Sp<String>>,
+    pub backend: Option<Sp<String>>,
     /// `None` when the family is unknown (its keys were skipped) or absent.
     pub params: Option<RawParams>,
 }
 
 /// The rest of a `models:` entry as the family's struct sees it: hands back the
-/// key that was already read, then delegates — but takes `name:` out of the
-/// stream (into `name`) wherever it appears, so the family never sees it.
+/// key that was already read, then delegates — but takes `name:` and
+/// `backend:` out of the stream wherever they appear, so the family never sees them.
 struct Tap<'n, A> {
     key: Option<String>,
     inner: A,
     name: &'n mut Option<Sp<String>>,
+    backend: &'n mut Option<Sp<String>>,
 }
 
 impl<'de, A: MapAccess<'de>> MapAccess<'de> for Tap<'_, A> {
@@ -250,7 +274,8 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for Tap<'_, A> {
             };
             match key.as_str() {
                 "name" if self.name.is_none() => *self.name = Some(self.inner.next_value()?),
-                "name" | "model" => return Err(de::Error::duplicate_field(if key == "name" { "name" } else { "model" })),
+                "backend" if self.backend.is_none() => *self.backend = Some(self.inner.next_value()?),
+                "name" | "model" | "backend" => return Err(de::Error::duplicate_field(dup_name(&key))),
                 _ => return seed.deserialize(IntoDeserializer::<A::Error>::into_deserializer(key)).map(Some),
             }
         }
@@ -258,6 +283,15 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for Tap<'_, A> {
 
     fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, A::Error> {
         self.inner.next_value_seed(seed)
+    }
+}
+
+/// The `&'static` name of a duplicated entry key (`model`, `name` or `backend`).
+fn dup_name(key: &str) -> &'static str {
+    match key {
+        "model" => "model",
+        "name" => "name",
+        _ => "backend",
     }
 }
 
@@ -274,19 +308,21 @@ impl<'de> Deserialize<'de> for RawModelEntry {
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RawModelEntry, A::Error> {
                 let mut model: Option<Sp<String>> = None;
                 let mut name: Option<Sp<String>> = None;
+                let mut backend: Option<Sp<String>> = None;
                 while let Some(key) = map.next_key::<String>()? {
                     match key.as_str() {
                         "model" if model.is_none() => model = Some(map.next_value()?),
                         "name" if name.is_none() => name = Some(map.next_value()?),
-                        "model" | "name" => return Err(de::Error::duplicate_field(if key == "model" { "model" } else { "name" })),
+                        "backend" if backend.is_none() => backend = Some(map.next_value()?),
+                        "model" | "name" | "backend" => return Err(de::Error::duplicate_field(dup_name(&key))),
                         _ => {
                             let Some(family) = model.as_ref() else {
                                 return Err(de::Error::custom(format!("`model:` must be the first key of a models entry (found `{key}` before it)")));
                             };
                             let family = family.value.clone();
-                            let rest = Tap { key: Some(key), inner: map, name: &mut name };
+                            let rest = Tap { key: Some(key), inner: map, name: &mut name, backend: &mut backend };
                             return match raw_from_map(&family, rest)? {
-                                Some(params) => Ok(RawModelEntry { model, name, params: Some(params) }),
+                                Some(params) => Ok(RawModelEntry { model, name, backend, params: Some(params) }),
                                 None => Err(de::Error::custom(format!("unknown model family {family:?}: must be one of: {}", model_names()))),
                             };
                         }
@@ -301,17 +337,17 @@ impl<'de> Deserialize<'de> for RawModelEntry {
                     }
                     None => None,
                 };
-                Ok(RawModelEntry { model, name, params })
+                Ok(RawModelEntry { model, name, backend, params })
             }
         }
         d.deserialize_map(EntryVisitor)
     }
 }
 
-/// Check the `models:` list. Absent → every family with its defaults.
+/// Check the `models:` list. Absent → every [`DEFAULT_FAMILIES`] family with its defaults.
 pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> Result<Vec<ModelEntry>, ConfigError> {
     let Some(list) = raw else {
-        return Ok(FAMILIES.iter().filter_map(|f| ModelEntry::defaults(f)).collect());
+        return Ok(DEFAULT_FAMILIES.iter().filter_map(|f| ModelEntry::defaults(f)).collect());
     };
     if list.value.is_empty() {
         return Err(ck.invalid("models", pos_of(list), "[]", format!("must list at least one model (families: {})", model_names())));
@@ -332,7 +368,20 @@ pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> 
             return Err(ck.invalid(&format!("{key}.model"), pos_of(model), format!("{:?}", model.value), format!("must be one of: {}", model_names())));
         };
         let params = params.check(ck, &key)?;
+        let backend = match &e.backend {
+            None => Backend::Vfmbench,
+            Some(b) => {
+                let Some(parsed) = Backend::parse(&b.value) else {
+                    return Err(ck.invalid(&format!("{key}.backend"), pos_of(b), format!("{:?}", b.value), format!("must be one of: {}", BACKENDS.join(", "))));
+                };
+                if let Err((_, why)) = backend::check(parsed, &params) {
+                    return Err(ck.invalid(&format!("{key}.backend"), pos_of(b), format!("{:?}", b.value), why));
+                }
+                parsed
+            }
+        };
         let name = match &e.name {
+            None if backend != Backend::Vfmbench => format!("{}_{}", params.family(), backend.name()),
             None => params.family().to_string(),
             Some(n) => {
                 if !valid_name(&n.value) {
@@ -350,7 +399,7 @@ pub fn check_entries(raw: &Option<Sp<Vec<Sp<RawModelEntry>>>>, ck: &Checker) -> 
                 format!("must be unique: models[{j}] already has this name; give one of them a distinct `name:`"),
             ));
         }
-        out.push(ModelEntry { name, params });
+        out.push(ModelEntry { name, params, backend });
     }
     Ok(out)
 }

@@ -8,7 +8,8 @@
 //! `fit_s`, `predict_s` (wall seconds: fit on the training rows, predict all test
 //! rows), `cv_r2_mean`, `cv_r2_std`, `cv_mae_mean`, `cv_mae_std` (over folds,
 //! population std; empty without CV), `n_train`, `n_test`, `circular_r2` (yaw
-//! only, else empty; `eval::metrics`). This schema is stable: columns are only
+//! only, else empty; `eval::metrics`), `backend` (who implemented the row:
+//! `vfmbench`, `smartcore`, `linfa`). This schema is stable: columns are only
 //! ever appended.
 //!
 //! # `predictions.csv`
@@ -37,7 +38,7 @@ use crate::io::write_dir_atomic;
 pub const CONTEXT_COLUMNS: [&str; 2] = ["markers_in_view", "nearest_marker_m"];
 
 /// Columns of `metrics.csv`, in order.
-pub const METRICS_COLUMNS: [&str; 16] = [
+pub const METRICS_COLUMNS: [&str; 17] = [
     "target",
     "model",
     "family",
@@ -54,6 +55,7 @@ pub const METRICS_COLUMNS: [&str; 16] = [
     "n_train",
     "n_test",
     "circular_r2",
+    "backend",
 ];
 
 fn opt(v: Option<f64>) -> String {
@@ -68,7 +70,7 @@ pub fn metrics_csv(rec: &RunRecord) -> String {
         let h = &r.holdout;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.target,
             r.model,
             r.family,
@@ -84,7 +86,8 @@ pub fn metrics_csv(rec: &RunRecord) -> String {
             opt(r.cv_mae_std),
             rec.protocol.n_train,
             rec.protocol.n_test,
-            opt(h.circular_r2)
+            opt(h.circular_r2),
+            r.backend
         );
     }
     s

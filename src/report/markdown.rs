@@ -209,6 +209,12 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
             );
         }
         s.push('\n');
+        if cmp.extra.iter().any(|r| r.family == "svr") {
+            let _ = writeln!(
+                s,
+                "`svr` is the paper's fifth method, the Support Vector Machine that §4 lists but no table reports (`paper_tables/errata.md`, E6): scikit-learn `SVR()` semantics, no published row to compare with.\n"
+            );
+        }
         variants_paragraph(&mut s, cmp);
     }
     let _ = writeln!(s, "## Table 6 — error per task area\n");
