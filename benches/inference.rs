@@ -1,6 +1,8 @@
 //! Inference latency per family on the default dataset (target x): one sample,
 //! and the whole 2,925-row test set as one batch. Models are fitted outside the
-//! timed closures.
+//! timed closures. Group `implementations`: the same for every entry of
+//! experiments/implementations.yaml (each family under vfmbench, smartcore and
+//! linfa), e.g. `cargo bench --bench inference -- implementations --measurement-time 2`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
@@ -23,5 +25,20 @@ fn bench_inference(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_inference);
+fn bench_implementations(c: &mut Criterion) {
+    let d = common::paper_data(Target::X);
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/implementations.yaml");
+    let exp = vfmbench::config::load(&file).expect("experiments/implementations.yaml validates");
+    let mut g = c.benchmark_group("implementations");
+    g.sample_size(10);
+    let row = d.test.row(17).to_vec();
+    for entry in exp.models {
+        let model = entry.fit(&d.train, &d.y_train, 1).expect("fits");
+        g.bench_with_input(BenchmarkId::new("one_sample", &entry.name), &row, |b, r| b.iter(|| black_box(model.predict_row(black_box(r)))));
+        g.bench_with_input(BenchmarkId::new("batch_2925", &entry.name), &d.test, |b, x| b.iter(|| black_box(model.predict_batch(black_box(x)))));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_inference, bench_implementations);
 criterion_main!(benches);

@@ -92,6 +92,29 @@ fn report_lists_svr_under_other_models() {
     assert!(other.contains("the paper's fifth method, the Support Vector Machine"), "{md}");
     // Not compared with any published row.
     assert!(!md.split("## Other models").next().unwrap_or("").contains("`svr`"), "{md}");
+    assert!(!md.contains("## Implementations"), "one backend only: no implementations section");
+}
+
+#[cfg(feature = "ecosystem")]
+#[test]
+fn report_tables_implementations_per_target() {
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = "name: imp\nseed: 3\nflights: {count: 20, samples: 400}\nprotocol: {cv_folds: 0}\ntargets: [x, z]\nmodels:\n  - model: knn\n  - model: knn\n    backend: linfa\n  - model: svr\n    backend: smartcore\n";
+    std::fs::write(tmp.path().join("imp.yaml"), yaml).unwrap();
+    let out = run_in(tmp.path(), &["-q", "experiment", "imp.yaml"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let metrics = std::fs::read_to_string(tmp.path().join("results/imp/metrics.csv")).unwrap();
+    assert!(metrics.lines().next().unwrap().ends_with(",circular_r2,backend"), "backend is the last column");
+    assert!(metrics.contains(",knn,knn,") && metrics.lines().any(|l| l.starts_with("x,knn_linfa,knn,") && l.ends_with(",linfa")), "{metrics}");
+    let md = std::fs::read_to_string(tmp.path().join("results/imp/report.md")).unwrap();
+    let imp = md.split("## Implementations").nth(1).expect("an Implementations section");
+    assert!(imp.contains("### x") && imp.contains("### z"), "{md}");
+    assert!(imp.contains("| `knn_linfa` | knn | linfa |") && imp.contains("| `svr_smartcore` | svr | smartcore |"), "{md}");
+    // The compiled-in reference was made on the paper dataset, not this one.
+    assert!(imp.contains("No reference columns: the reference was measured on another dataset"), "{md}");
+    // The record names the backend of non-default rows only.
+    let rec = std::fs::read_to_string(tmp.path().join("results/imp/run.json")).unwrap();
+    assert!(rec.contains("\"backend\": \"linfa\"") && rec.matches("\"backend\": \"vfmbench\"").count() == 0, "{rec}");
 }
 
 #[test]

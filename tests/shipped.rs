@@ -50,6 +50,29 @@ fn paper_yaml_is_the_defaults() {
 }
 
 #[test]
+fn implementations_is_the_paper_task_holdout_only() {
+    let paper = config::load(&root().join("experiments/paper.yaml")).unwrap();
+    let mut imp = config::load(&root().join("experiments/implementations.yaml")).unwrap();
+    assert_eq!(imp.protocol.cv_folds, 0);
+    // Every family under every backend that has it, once.
+    let mut pairs: Vec<(&str, &str)> = imp.models.iter().map(|m| (m.params.family(), m.backend.name())).collect();
+    let n = pairs.len();
+    pairs.sort();
+    pairs.dedup();
+    assert_eq!(pairs.len(), n, "no family × backend twice");
+    for b in vfmbench::models::backend::BACKENDS {
+        for f in vfmbench::models::backend::Backend::parse(b).unwrap().families() {
+            assert!(pairs.contains(&(f, b)), "{f} under {b} is missing");
+        }
+    }
+    imp.protocol.cv_folds = paper.protocol.cv_folds;
+    imp.name = paper.name.clone();
+    imp.description = paper.description.clone();
+    imp.models = paper.models.clone();
+    assert_eq!(imp, paper, "every other key as in paper.yaml");
+}
+
+#[test]
 fn paper_by_flight_is_paper_with_held_out_flights() {
     let paper = config::load(&root().join("experiments/paper.yaml")).unwrap();
     let mut held_out = config::load(&root().join("experiments/paper_by_flight.yaml")).unwrap();

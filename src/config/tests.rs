@@ -42,7 +42,7 @@ fn defaults_fill_everything() {
 
 #[test]
 fn the_shipped_experiments_parse() {
-    for f in ["paper", "paper_rendered", "paper_by_flight", "yaw_sin_cos", "yaw_sin_cos_by_flight", "x_axis", "y_axis", "z_axis", "yaw"] {
+    for f in ["paper", "paper_rendered", "paper_by_flight", "yaw_sin_cos", "yaw_sin_cos_by_flight", "x_axis", "y_axis", "z_axis", "yaw", "implementations"] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(format!("{f}.yaml"));
         let e = load(&p).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(e.name, f);

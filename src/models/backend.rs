@@ -112,10 +112,8 @@ pub fn check(backend: Backend, params: &ModelParams) -> Result<(), (String, Stri
                 return refuse("max_depth", "its depth limit is a u16 (at most 65535)");
             }
         }
-        (Backend::Smartcore, ModelParams::Svr(p)) => {
-            if p.max_iter.is_some() {
-                return refuse("max_iter", "its solver stops after a fixed 50,000 iterations");
-            }
+        (Backend::Smartcore, ModelParams::Svr(p)) if p.max_iter.is_some() => {
+            return refuse("max_iter", "its solver stops after a fixed 50,000 iterations");
         }
         (Backend::Linfa, ModelParams::Svr(p)) => {
             use super::svr::Kernel;

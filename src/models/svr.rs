@@ -36,6 +36,13 @@
 //!   recently used first out, `cache_size` MB (scikit-learn's 200); a row is
 //!   computed in parallel chunks (each value depends only on its two rows, so
 //!   results do not depend on the thread count);
+//! * RBF distances on mostly-constant data (the paper's frames see ~1 of 27
+//!   markers: ~5 of 108 standardised columns differ from the column's
+//!   majority value) as `‖dₛ‖² + ‖dₜ‖² − 2 dₛ·dₜ` over the deviations `d`
+//!   from that majority row, stored sparsely — the same distance up to
+//!   rounding (≈ 1e-16 of the norms, far below the single-precision cache),
+//!   ~20× fewer operations per kernel row and per prediction; denser data
+//!   (> 1/4 of the entries deviating) uses the direct `Σ (u − v)²`;
 //! * `b = −ρ`, ρ the mean of `yₜ∇ₜ` over free variables, else the midpoint of
 //!   the bounds (libsvm's `calculate_rho`).
 //!
@@ -269,6 +276,88 @@ impl KernelFn {
     }
 }
 
+/// Rows as sparse deviations from a base row (per column, the majority
+/// value), with their squared norms: `‖a − b‖² = ‖dₐ‖² + ‖d_b‖² − 2 dₐ·d_b`.
+struct SparseRows {
+    base: Vec<f64>,
+    /// Row r's deviations are `idx[start[r]..start[r + 1]]`, `val[…]`.
+    start: Vec<usize>,
+    idx: Vec<u32>,
+    val: Vec<f64>,
+    norm2: Vec<f64>,
+}
+
+/// Use the sparse distances when at most this share of entries deviates.
+const SPARSE_DENSITY: f64 = 0.25;
+
+impl SparseRows {
+    /// `x` as deviations from `base` (its own majority row when `None`), or
+    /// `None` when too many entries deviate for the sparse form to pay.
+    fn new(x: &Matrix, base: Option<&[f64]>) -> Option<SparseRows> {
+        let p = x.cols();
+        let base = match base {
+            Some(b) => b.to_vec(),
+            None => majority_row(x),
+        };
+        let mut start = Vec::with_capacity(x.rows() + 1);
+        let (mut idx, mut val, mut norm2) = (Vec::new(), Vec::new(), Vec::with_capacity(x.rows()));
+        start.push(0);
+        for row in x.iter_rows() {
+            let mut n2 = 0.0;
+            for (j, (&v, &b)) in row.iter().zip(&base).enumerate() {
+                if v.to_bits() != b.to_bits() {
+                    let d = v - b;
+                    idx.push(j as u32);
+                    val.push(d);
+                    n2 += d * d;
+                }
+            }
+            start.push(idx.len());
+            norm2.push(n2);
+        }
+        if idx.len() as f64 > SPARSE_DENSITY * (x.rows() * p) as f64 {
+            return None;
+        }
+        Some(SparseRows { base, start, idx, val, norm2 })
+    }
+
+    /// `q − base` as a dense vector, and its squared norm.
+    fn deviation(&self, q: &[f64]) -> (Vec<f64>, f64) {
+        let d: Vec<f64> = q.iter().zip(&self.base).map(|(a, b)| a - b).collect();
+        let n2 = d.iter().map(|v| v * v).sum();
+        (d, n2)
+    }
+
+    /// `‖q − row t‖²` from `q`'s dense deviation `dq` and its squared norm.
+    fn dist2(&self, dq: &[f64], dq2: f64, t: usize) -> f64 {
+        let (a, b) = (self.start[t], self.start[t + 1]);
+        let cross: f64 = self.idx[a..b].iter().zip(&self.val[a..b]).map(|(&j, v)| dq[j as usize] * v).sum();
+        (dq2 + self.norm2[t] - 2.0 * cross).max(0.0)
+    }
+}
+
+/// Per column, the value held by a strict majority of the rows if there is
+/// one (Boyer–Moore vote on the bit pattern, then a count), else the first row's.
+fn majority_row(x: &Matrix) -> Vec<f64> {
+    let p = x.cols();
+    let mut cand = vec![0u64; p];
+    let mut count = vec![0usize; p];
+    for row in x.iter_rows() {
+        for j in 0..p {
+            let b = row[j].to_bits();
+            if count[j] == 0 {
+                cand[j] = b;
+                count[j] = 1;
+            } else if cand[j] == b {
+                count[j] += 1;
+            } else {
+                count[j] -= 1;
+            }
+        }
+    }
+    (0..p).map(|j| f64::from_bits(cand[j])).collect()
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(u, v)| u * v).sum()
 }
@@ -290,6 +379,8 @@ fn powi(base: f64, e: u32) -> f64 {
 struct RowCache<'a> {
     x: &'a Matrix,
     kernel: KernelFn,
+    /// RBF on mostly-constant rows: the sparse form of `x`.
+    sparse: Option<SparseRows>,
     /// Per sample: its slot, or `NONE`.
     slot_of: Vec<usize>,
     /// Per slot: the sample it holds, its values, when it was last used.
@@ -311,7 +402,8 @@ impl<'a> RowCache<'a> {
         let bytes_per_row = (n * std::mem::size_of::<f32>()).max(1) as f64;
         let fit = (cache_mb * 1_048_576.0 / bytes_per_row).floor();
         let capacity = if fit >= n as f64 { n } else { (fit as usize).max(2) };
-        RowCache { x, kernel, slot_of: vec![NONE; n], owner: Vec::new(), rows: Vec::new(), used: Vec::new(), capacity, clock: 0 }
+        let sparse = if kernel.kind == Kernel::Rbf { SparseRows::new(x, None) } else { None };
+        RowCache { x, kernel, sparse, slot_of: vec![NONE; n], owner: Vec::new(), rows: Vec::new(), used: Vec::new(), capacity, clock: 0 }
     }
 
     /// The slot holding sample `s`'s row, computing it if needed. A row just
@@ -339,11 +431,21 @@ impl<'a> RowCache<'a> {
         let (x, kernel) = (self.x, self.kernel);
         let xs = x.row(s);
         let row = &mut self.rows[slot];
-        row.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, chunk)| {
-            for (k, v) in chunk.iter_mut().enumerate() {
-                *v = kernel.eval(xs, x.row(c * ROW_CHUNK + k)) as f32;
+        match &self.sparse {
+            Some(sp) => {
+                let (ds, ds2) = sp.deviation(xs);
+                row.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, chunk)| {
+                    for (k, v) in chunk.iter_mut().enumerate() {
+                        *v = (-kernel.gamma * sp.dist2(&ds, ds2, c * ROW_CHUNK + k)).exp() as f32;
+                    }
+                });
             }
-        });
+            None => row.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, chunk)| {
+                for (k, v) in chunk.iter_mut().enumerate() {
+                    *v = kernel.eval(xs, x.row(c * ROW_CHUNK + k)) as f32;
+                }
+            }),
+        }
         if let Some(t) = row.iter().position(|v| !v.is_finite()) {
             self.slot_of[s] = NONE;
             self.used[slot] = 0;
@@ -750,7 +852,9 @@ fn fit(params: &SvrParams, x: &Matrix, z: &[f64]) -> Result<SvrModel, ModelError
         }
     }
     let n_sv = coef.len();
-    Ok(SvrModel { kernel, p: x.cols(), sv: Matrix::from_vec(n_sv, x.cols(), sv), coef, intercept: -rho, n_iter: iter, converged })
+    let sv = Matrix::from_vec(n_sv, x.cols(), sv);
+    let sparse = s.cache.sparse.as_ref().and_then(|sp| SparseRows::new(&sv, Some(&sp.base)));
+    Ok(SvrModel { kernel, p: x.cols(), sv, sparse, coef, intercept: -rho, n_iter: iter, converged })
 }
 
 /// A fitted SVR: the support vectors, their coefficients αᵢ − αᵢ*, b.
@@ -758,6 +862,8 @@ pub struct SvrModel {
     kernel: KernelFn,
     p: usize,
     sv: Matrix,
+    /// The support vectors' sparse form (RBF on mostly-constant data).
+    sparse: Option<SparseRows>,
     coef: Vec<f64>,
     intercept: f64,
     n_iter: u64,
@@ -797,7 +903,14 @@ impl Regressor for SvrModel {
 
     fn predict_row(&self, row: &[f64]) -> f64 {
         debug_assert_eq!(row.len(), self.p);
-        self.sv.iter_rows().zip(&self.coef).map(|(s, c)| c * self.kernel.eval(s, row)).sum::<f64>() + self.intercept
+        match &self.sparse {
+            Some(sp) => {
+                let (dq, dq2) = sp.deviation(row);
+                let g = self.kernel.gamma;
+                self.coef.iter().enumerate().map(|(t, c)| c * (-g * sp.dist2(&dq, dq2, t)).exp()).sum::<f64>() + self.intercept
+            }
+            None => self.sv.iter_rows().zip(&self.coef).map(|(s, c)| c * self.kernel.eval(s, row)).sum::<f64>() + self.intercept,
+        }
     }
 
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
@@ -975,6 +1088,44 @@ mod tests {
         }
         // A 1e-6 MB cache holds two rows: it must still work (minimum capacity).
         assert_eq!(RowCache::new(&x, KernelFn { kind: Kernel::Rbf, gamma: 1.0, coef0: 0.0, degree: 3 }, 1e-6).capacity, 2);
+    }
+
+    /// Mostly-constant rows (the paper's shape) take the sparse distances;
+    /// they give the dense path's solution and predictions.
+    #[test]
+    fn sparse_distances_give_the_dense_solution() {
+        let (x2, y) = wave(300, 9);
+        // 12 columns: the 2 informative ones where row % 3 == 0, else a
+        // constant fill; 10 constant columns.
+        let rows: Vec<Vec<f64>> = x2
+            .iter_rows()
+            .enumerate()
+            .map(|(i, r)| {
+                let mut v = vec![-0.5; 12];
+                if i % 3 == 0 {
+                    v[3] = r[0];
+                    v[7] = r[1];
+                }
+                v
+            })
+            .collect();
+        let x = Matrix::from_rows(&rows);
+        let sp = SparseRows::new(&x, None).expect("sparse enough");
+        assert_eq!(sp.base, vec![-0.5; 12]);
+        for t in [0, 1, 3, 299] {
+            let (dq, dq2) = sp.deviation(x.row(5 * 3));
+            let direct: f64 = x.row(15).iter().zip(x.row(t)).map(|(a, b)| (a - b) * (a - b)).sum();
+            assert!((sp.dist2(&dq, dq2, t) - direct).abs() <= 1e-12 * (1.0 + direct), "row {t}");
+        }
+        let m = fit_default(&x, &y);
+        assert!(m.sparse.is_some());
+        let dense =
+            SvrModel { sparse: None, kernel: m.kernel, p: m.p, sv: m.sv.clone(), coef: m.coef.clone(), intercept: m.intercept, n_iter: 0, converged: true };
+        for row in x.iter_rows().take(30) {
+            assert!((m.predict_row(row) - dense.predict_row(row)).abs() < 1e-12);
+        }
+        // Dense data stays dense.
+        assert!(SparseRows::new(&wave(50, 10).0, None).is_none());
     }
 
     #[test]

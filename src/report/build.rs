@@ -170,6 +170,9 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
     if let Some((o, name)) = &other {
         md.push_str(&super::versus::baseline_section(&rec, o, name));
     }
+    if let Some(section) = super::implementations::section(&rec, preds_text.as_deref()) {
+        md.push_str(&section);
+    }
     files.push(("report.md".into(), md.into_bytes()));
     files.push(("report.csv".into(), report_csv(&cmp).into_bytes()));
     for (name, bytes) in &files {

@@ -10,6 +10,7 @@
 pub mod build;
 pub mod compare;
 pub mod files;
+pub mod implementations;
 pub mod markdown;
 pub mod paper;
 pub mod plots;
