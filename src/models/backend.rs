@@ -78,6 +78,7 @@ pub const NOT_HONOURED: &[(&str, &str, &str, &str)] = &[
     ("smartcore", "svr", "max_iter", "stops after 50,000 iterations whether converged or not"),
     ("smartcore", "svr", "working set", "first index by maximal violation, second by second-order gain among all (libsvm: the same rule, over the active set)"),
     ("linfa", "knn", "algorithm", "linfa-nn's k-d tree (exact; ties may fall differently)"),
+    ("linfa", "svr", "shrinking", "never shrinks: linfa-svm 0.8.1's shrinking subtracts below zero (a panic with overflow checks) on the paper task"),
     ("linfa", "svr", "cache_size", "builds the whole n × n kernel matrix first (8 n² bytes)"),
     ("linfa", "svr", "max_iter", "its own cap, max(10⁷, 100 · 2n)"),
 ];

@@ -22,8 +22,9 @@
 //! - `svr` → smartcore `SVRParameters`: `C` → `c`, `epsilon` → `eps`, `tol` →
 //!   `tol`, the kernel with γ resolved here (`scale`/`auto`, as scikit-learn),
 //!   `degree`, `coef0`. linfa: `c_svr(C, Some(epsilon))`, `eps(tol)`,
-//!   `shrinking`, `gaussian_kernel(1/γ)` (linfa's Gaussian is
-//!   `exp(−‖x − y‖²/eps)`), or `linear_kernel()`.
+//!   `gaussian_kernel(1/γ)` (linfa's Gaussian is `exp(−‖x − y‖²/eps)`), or
+//!   `linear_kernel()`; always `shrinking(false)` (its shrinking underflows,
+//!   see [`LinfaSvr::fit`]).
 //!
 //! Must not: read the clock or do I/O; every error is a [`ModelError`].
 
@@ -306,7 +307,11 @@ struct LinfaSvr {
 impl LinfaSvr {
     fn fit(p: &SvrParams, x: &Matrix, y: &[f64]) -> Result<Self, ModelError> {
         let gamma = resolve_gamma(p.gamma, x);
-        let base = linfa_svm::Svm::<f64, f64>::params().c_svr(p.c, Some(p.epsilon)).eps(p.tol).shrinking(p.shrinking);
+        // Never with shrinking: linfa-svm 0.8.1's `do_shrinking` iterates over a
+        // range fixed before it shrinks the active set and subtracts below zero
+        // (`attempt to subtract with overflow`, solver_smo.rs:655, on the paper
+        // task's x target); without overflow checks it would index past the set.
+        let base = linfa_svm::Svm::<f64, f64>::params().c_svr(p.c, Some(p.epsilon)).eps(p.tol).shrinking(false);
         let params = match p.kernel {
             Kernel::Rbf if gamma > 0.0 => base.gaussian_kernel(1.0 / gamma),
             Kernel::Rbf => return Err(failed("svr", "linfa's Gaussian kernel exp(-d²/eps) cannot express gamma = 0")),
