@@ -4,15 +4,17 @@
 //!
 //! # Why hand-written
 //!
-//! Measured on the paper task (8,778 × 108 standardised training rows, target
-//! x) before writing this: smartcore 0.7's `SVR` stops after a fixed 50,000
-//! iterations, caches every kernel row it ever computes (unbounded: up to
-//! n² values), selects its pair from one fixed first index, and has no
-//! `gamma = "scale"`; linfa-svm 0.8 ports libsvm's solver but first builds the
-//! whole n × n kernel matrix (616 MB in f64 at n = 8,778) and its Gaussian
-//! kernel is parametrised as `exp(−‖x − y‖²/eps)`. Both are rows of
-//! `experiments/implementations.yaml` (`backend: smartcore | linfa`), where
-//! their R² and times stand beside this file's. This file follows libsvm's
+//! From their sources: smartcore 0.7's `SVR` stops after a fixed 50,000
+//! iterations, caches every kernel row it ever computes (unbounded: up to n²
+//! values), never shrinks, and has no `gamma = "scale"`; linfa-svm 0.8 ports
+//! libsvm's solver but first builds the whole n × n kernel matrix (616 MB in
+//! f64 at n = 8,778), parametrises its Gaussian kernel as `exp(−‖x − y‖²/eps)`,
+//! and its shrinking subtracts below zero on the paper task (a panic with
+//! overflow checks). Measured on the paper task's x target (8,778 × 108
+//! standardised training rows, `experiments/implementations.yaml`, where both
+//! are rows: `backend: smartcore | linfa`), all three reach scikit-learn's R²
+//! (0.8962) but fit in 386 s (smartcore) and 31 s (linfa, without shrinking)
+//! against this file's 9 s and scikit-learn's 34 s, on a loaded machine. This file follows libsvm's
 //! algorithm as described by Fan, Chen & Lin (2005, "Working set selection
 //! using second order information for training SVM", JMLR 6) and Chang & Lin
 //! ("LIBSVM: a library for support vector machines", §4–§6), in its own code:
