@@ -3,7 +3,9 @@
 //! Owns: the warehouse layout (`world`: hall, racks, markers, boxes), the drone's
 //! random flights (`flight`: the 5 cm / 5° step planner and the attitude and
 //! position perturbations), the camera model (`camera`: pinhole projection, mount)
-//! and the geometric primitives they share (`geometry`).
+//! and the geometric primitives they share (`geometry`); for tracking, the
+//! flights' time base (`timing`: minimum-jerk motion between the step poses)
+//! and the IMU that feels it (`imu`).
 //!
 //! Frames: the world frame is x east (0…hall x), y north (0…hall y), z up, in
 //! metres; yaw is measured from +x, counter-clockwise, in degrees at the edges of
@@ -16,7 +18,9 @@
 pub mod camera;
 pub mod flight;
 pub mod geometry;
+pub mod imu;
 pub mod settings;
+pub mod timing;
 pub mod world;
 
 pub use camera::Camera;

@@ -1,5 +1,6 @@
-//! The simulation's sections of an experiment — `world:`, `flights:`, `camera:`
-//! — each in its own file (raw YAML form, checked type with documented
+//! The simulation's sections of an experiment — `world:`, `flights:`, `camera:`,
+//! and the tracking run's `tracking.timing:` / `tracking.imu:` (`motion`) —
+//! each in its own file (raw YAML form, checked type with documented
 //! defaults, checker), and the rules that span them ([`check_sim`]).
 //!
 //! Adding a key to one of these sections is one field in its `Raw…` type, one
@@ -11,6 +12,7 @@
 
 pub mod camera;
 pub mod flights;
+pub mod motion;
 pub mod world;
 
 use serde::Serialize;
@@ -19,6 +21,7 @@ use crate::check::{pos_of, Checker, ConfigError, Pos, Sp};
 
 pub use camera::{CameraConfig, CornerRefinement, Observation, RawCamera};
 pub use flights::{FlightConfig, OscillationConfig, RawFlights, RawOscillation};
+pub use motion::{ImuConfig, ImuNoise, RawImu, RawTiming, TimingConfig};
 pub use world::{IslandFaces, RawWorld, WorldConfig};
 
 /// The simulation that produces the dataset.
