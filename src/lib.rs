@@ -41,3 +41,4 @@ pub mod report;
 pub mod rng;
 pub mod sim;
 pub mod sweep;
+pub mod track;

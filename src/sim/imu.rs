@@ -9,7 +9,14 @@
 //! ω_b ← ω_b + σ_ωw √Δt n            a_b ← a_b + σ_aw √Δt n
 //! ```
 //!
-//! with white noise of density σ_ωn, σ_an (so σ/√Δt per sample), bias random
+//! Sample `k` stands for the period `[kΔt, (k+1)Δt]` in delta-angle /
+//! delta-velocity form (what an IMU integrating at its internal rate, with
+//! coning and sculling compensation, delivers, and what PX4's EKF2 consumes):
+//! held over the period and rotated by the attitude at its start, it gives the
+//! true rotation and velocity change exactly, so the filter's integration
+//! error is only the position's (the jerk within a period).
+//!
+//! Noise: white noise of density σ_ωn, σ_an (so σ/√Δt per sample), bias random
 //! walks and turn-on biases ω_b(0), a_b(0) drawn once per flight from N(0, σ²)
 //! — the figures of `sim::settings::motion` (BMI088 defaults). At rest and
 //! level the accelerometer reads +9.80665 m/s² on z, as a real one does.
@@ -49,10 +56,22 @@ pub fn gravity(g: f64) -> Vec3 {
     Vec3::new(0.0, 0.0, -g)
 }
 
-/// The noise-free measurement at `t`.
-pub fn ideal_sample(traj: &Trajectory, t: f64, g: f64) -> ImuSample {
+/// The noise-free instantaneous measurement at `t`.
+pub fn ideal_at(traj: &Trajectory, t: f64, g: f64) -> ImuSample {
     let s = traj.state(t);
     ImuSample { t_s: t, gyro: s.omega_body, accel: s.rotation.inverse() * (s.acceleration - gravity(g)) }
+}
+
+/// The noise-free sample of the period `[t, t + dt]` in delta-angle /
+/// delta-velocity form: the rate whose rotation over the period is the true
+/// one, `log(R(t)ᵀ R(t+dt)) / dt`, and the specific force that, rotated by the
+/// attitude at the period's start, changes the velocity by the true amount,
+/// `R(t)ᵀ ((v(t+dt) − v(t)) / dt − g)`.
+pub fn ideal_sample(traj: &Trajectory, t: f64, dt: f64, g: f64) -> ImuSample {
+    let (a, b) = (traj.state(t), traj.state(t + dt));
+    let gyro = (a.rotation.inverse() * b.rotation).scaled_axis() / dt;
+    let accel = a.rotation.inverse() * ((b.velocity - a.velocity) / dt - gravity(g));
+    ImuSample { t_s: t, gyro, accel }
 }
 
 fn normal3(rng: &mut StreamRng) -> Vec3 {
@@ -62,15 +81,14 @@ fn normal3(rng: &mut StreamRng) -> Vec3 {
     Vec3::new(x, y, z)
 }
 
-/// Sample the IMU along `traj` from t = 0 to its end (inclusive where it
-/// falls on a sample), with `cfg`'s noise drawn from `rng`.
+/// Sample the IMU along `traj`: periods from t = 0 until one covers its end, with `cfg`'s noise drawn from `rng`.
 pub fn simulate_imu(traj: &Trajectory, cfg: &ImuConfig, rng: &mut StreamRng) -> ImuRecord {
     simulate_imu_with(traj, cfg.dt_s(), cfg.gravity_m_s2, &cfg.noise(), rng)
 }
 
 /// [`simulate_imu`] with explicit sample period, gravity and noise.
 pub fn simulate_imu_with(traj: &Trajectory, dt: f64, g: f64, noise: &ImuNoise, rng: &mut StreamRng) -> ImuRecord {
-    let n = (traj.duration_s() / dt + 1e-9).floor() as usize + 1;
+    let n = (traj.duration_s() / dt - 1e-9).ceil().max(0.0) as usize + 1;
     let mut gb = noise.gyro_turn_on * normal3(rng);
     let mut ab = noise.accel_turn_on * normal3(rng);
     let (sg, sa) = (noise.gyro_noise / dt.sqrt(), noise.accel_noise / dt.sqrt());
@@ -78,7 +96,7 @@ pub fn simulate_imu_with(traj: &Trajectory, dt: f64, g: f64, noise: &ImuNoise, r
     let mut rec = ImuRecord { samples: Vec::with_capacity(n), gyro_bias: Vec::with_capacity(n), accel_bias: Vec::with_capacity(n) };
     for k in 0..n {
         let t = k as f64 * dt;
-        let ideal = ideal_sample(traj, t, g);
+        let ideal = ideal_sample(traj, t, dt, g);
         let (ng, na) = (normal3(rng), normal3(rng));
         rec.samples.push(ImuSample { t_s: t, gyro: ideal.gyro + gb + sg * ng, accel: ideal.accel + ab + sa * na });
         rec.gyro_bias.push(gb);
@@ -104,7 +122,7 @@ mod tests {
 
     #[test]
     fn at_rest_the_accelerometer_reads_plus_one_g_up() {
-        let s = ideal_sample(&hover(5), 0.2, 9.80665);
+        let s = ideal_sample(&hover(5), 0.2, 0.005, 9.80665);
         assert!((s.accel - Vec3::new(0.0, 0.0, 9.80665)).norm() < 1e-12 && s.gyro.norm() < 1e-12);
     }
 

@@ -7,10 +7,15 @@
 //! taken at `t = k · step_s`, when the drone is at the recorded pose). Between
 //! two step poses each channel (x, y, z, and yaw, pitch, roll) follows the
 //! minimum-jerk segment — the quintic polynomial — that meets the boundary
-//! values, rates and accelerations at both ends. Rates and accelerations at a
-//! step are central differences of the step poses (zero at the first and last
-//! step: the drone starts and ends at rest), so the trajectory passes through
-//! every recorded pose with continuous velocity and acceleration.
+//! values, rates and accelerations at both ends. The rate at a step is the
+//! central difference of the step poses and the acceleration there is zero
+//! (both zero at the first and last step: the drone starts and ends at rest),
+//! so the trajectory passes through every recorded pose with continuous
+//! velocity and acceleration. (Second differences as knot accelerations were
+//! tried first; they raise the peaks further.) The planner's staircase —
+//! consecutive steps change axis, and a turn stops the translation — is
+//! stop-and-go at ~9 steps per second: its accelerations reach 20 m/s² (rms
+//! 6 m/s², measured by a test here); the wobble adds a little.
 //!
 //! Attitude is `Pose::rotation` of the interpolated Euler angles (yaw unwrapped
 //! first); the body angular rate follows from the Euler rates exactly.
@@ -85,13 +90,12 @@ impl Trajectory {
         let knots = (0..n)
             .map(|k| {
                 let mut d = [0.0; 6];
-                let mut dd = [0.0; 6];
                 if k > 0 && k + 1 < n {
                     for c in 0..6 {
                         d[c] = (q[k + 1][c] - q[k - 1][c]) / (2.0 * h);
-                        dd[c] = (q[k + 1][c] - 2.0 * q[k][c] + q[k - 1][c]) / (h * h);
                     }
                 }
+                let dd = [0.0; 6];
                 Knot { q: q[k], d, dd }
             })
             .collect();
@@ -249,5 +253,43 @@ mod tests {
         assert_eq!(slow.step_s(0.05, 5.0), 0.5);
         assert!(Trajectory::with_step_s(&frames(), 0.0).is_none());
         assert!(Trajectory::with_step_s(&[], 0.1).is_none());
+    }
+}
+
+#[cfg(test)]
+mod planner_tests {
+    use super::*;
+    use crate::rng::SeedTree;
+    use crate::sim::settings::{FlightConfig, OscillationConfig};
+    use crate::sim::world::Warehouse;
+
+    /// Peak and rms acceleration (m/s²) over four planner flights of `cfg`.
+    fn accelerations(cfg: &FlightConfig) -> (f64, f64) {
+        let w = Warehouse::build(&crate::sim::settings::fixtures::world(), &mut SeedTree::new(1).stream("world")).unwrap();
+        let (mut peak, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+        for i in 0..4 {
+            let f = crate::sim::flight::simulate_flight(&w, cfg, &mut SeedTree::new(5).stream(&format!("flight/{i}")), i).unwrap();
+            let tr = Trajectory::new(&f.frames, &TimingConfig::default(), cfg.step_m, cfg.yaw_step_deg).unwrap();
+            for k in 0..(tr.duration_s() / 0.005) as usize {
+                let a = tr.state(k as f64 * 0.005).acceleration.norm();
+                peak = peak.max(a);
+                sum += a * a;
+                n += 1;
+            }
+        }
+        (peak, (sum / n as f64).sqrt())
+    }
+
+    /// The accelerations the IMU feels on planner flights, as the module
+    /// docs state them: the staircase alone peaks near 20 m/s² (rms ~6), and
+    /// the flights' per-step position wobble (1 cm, AR(1) 0.8) adds to it.
+    #[test]
+    fn planner_flights_accelerate_as_stated() {
+        let still = OscillationConfig { position_sigma_m: 0.0, attitude_sigma_deg: 0.0, yaw_sigma_deg: 0.0, correlation: 0.8, tilt_deg: 3.0 };
+        let (peak, rms) = accelerations(&FlightConfig { max_steps: 600, oscillation: still, ..FlightConfig::default() });
+        let (peak_w, rms_w) = accelerations(&FlightConfig { max_steps: 600, ..FlightConfig::default() });
+        eprintln!("planner flights: staircase peak {peak:.2} rms {rms:.2} m/s²; with the default wobble peak {peak_w:.2} rms {rms_w:.2} m/s²");
+        assert!(peak < 25.0 && rms < 8.0, "staircase peak {peak}, rms {rms}");
+        assert!(rms_w > rms, "the wobble adds acceleration");
     }
 }
