@@ -40,6 +40,7 @@ mod report;
 mod shared;
 mod simulate;
 mod sweep;
+mod track;
 mod verify;
 
 pub use detect::DEFAULT_MAX_PIXELS;
@@ -85,6 +86,9 @@ enum Cmd {
     Detect(detect::Args),
     /// Simulate an experiment's dataset and write it as CSV.
     Simulate(simulate::Args),
+    /// Track the held-out routes with fixes, IMU dead reckoning and the fused
+    /// ESKF (an experiment with a `tracking:` section); write results/tracking/.
+    Track(track::Args),
 }
 
 /// Entry point for the binary; returns the exit code on success.
@@ -112,6 +116,7 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Render(a) => render::run(a, quiet),
         Cmd::Detect(a) => detect::run(a),
         Cmd::Verify(a) => verify::run(a),
+        Cmd::Track(a) => track::run(a, quiet),
     };
     match res {
         Err(e) if is_stdout_closed(&e) => Ok(ExitCode::SUCCESS),

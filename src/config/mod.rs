@@ -14,6 +14,7 @@
 //! | `features` | `features` |
 //! | `protocol` | `protocol` |
 //! | `models` | `models::registry` and each family's file |
+//! | `tracking` (read by `vfmbench track` only) | `track` (its `timing` and `imu` in `sim::settings::motion`; cross-section rules in `check_tracking_fits`) |
 //!
 //! The checking helpers every stage uses (spans, `Checker`, `ConfigError`) are
 //! in `check`, at the bottom. No pipeline stage imports `config`.
@@ -39,6 +40,7 @@ use crate::features::check_features;
 use crate::models::registry::{check_entries, ModelEntry};
 use crate::protocol::{check_protocol, check_protocol_fits};
 use crate::sim::settings::check_sim;
+use crate::track::{check_tracking, FixSource, TrackingConfig};
 use raw::*;
 
 /// Defaults and where they come from. "§" = a section of Ekici et al., Drones
@@ -106,6 +108,9 @@ pub struct Experiment {
     pub yaw_encoding: YawEncoding,
     pub models: Vec<ModelEntry>,
     pub outputs: OutputConfig,
+    /// The `tracking:` section (`vfmbench track`), when the file has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingConfig>,
 }
 
 impl Experiment {
@@ -229,8 +234,62 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
     let yaw_encoding = check_yaw_encoding(&raw.yaw_encoding, &targets, ck)?;
     let models = check_entries(&raw.models, ck)?;
     let outputs = check_outputs(raw.outputs.as_ref(), ck)?;
+    let tracking = match &raw.tracking {
+        None => None,
+        Some(t) => Some(check_tracking_fits(check_tracking(&t.value, ck)?, &source, &protocol, &targets, &models, ck)?),
+    };
 
-    Ok(Experiment { name, description, seed, source, features, protocol, targets, yaw_encoding, models, outputs })
+    Ok(Experiment { name, description, seed, source, features, protocol, targets, yaw_encoding, models, outputs, tracking })
+}
+
+/// The rules between `tracking:` and the rest: routes need simulated flights
+/// (a time base, an IMU, the detections), held-out flights, every target,
+/// and, for the `best` fix source, a regressor.
+fn check_tracking_fits(
+    t: TrackingConfig,
+    source: &Source,
+    protocol: &ProtocolConfig,
+    targets: &[Target],
+    models: &[ModelEntry],
+    ck: &Checker,
+) -> Result<TrackingConfig, ConfigError> {
+    let at = crate::track::section_pos(ck);
+    if matches!(source, Source::Dataset(_)) {
+        return Err(ck.invalid(
+            "tracking",
+            at,
+            "(a section)",
+            "needs simulated flights (a time base, an IMU and each frame's detections); remove `dataset:` or the `tracking:` section",
+        ));
+    }
+    if protocol.split != crate::protocol::SplitMode::ByFlight {
+        return Err(ck.invalid(
+            "protocol.split",
+            at,
+            protocol.split.name(),
+            "must be by_flight with a `tracking:` section: the routes tracked are the held-out flights",
+        ));
+    }
+    if Target::ALL.iter().any(|t| !targets.contains(t)) {
+        return Err(ck.invalid(
+            "targets",
+            at,
+            format!("{:?}", targets.iter().map(|t| t.name()).collect::<Vec<_>>()),
+            "must list x, y, z and yaw with a `tracking:` section: a fix is a position and a heading",
+        ));
+    }
+    if t.fix_sources.contains(&FixSource::Best) && models.iter().all(|m| m.params.family() == crate::models::registry::PNP) {
+        return Err(ck.invalid("tracking.fix_sources", at, "best", "needs at least one regressor (a `models` entry that is not pnp) to choose the best from"));
+    }
+    if t.fix_sources.contains(&FixSource::Best) && protocol.cv_folds < 2 {
+        return Err(ck.invalid(
+            "protocol.cv_folds",
+            at,
+            protocol.cv_folds,
+            "must be >= 2 for the `best` fix source: its covariance comes from the cross-validated residuals",
+        ));
+    }
+    Ok(t)
 }
 
 fn source_markers(source: &Source) -> Option<usize> {

@@ -13,6 +13,7 @@ use crate::features::RawFeatures;
 use crate::models::registry::RawModelEntry;
 use crate::protocol::RawProtocol;
 use crate::sim::settings::{RawCamera, RawFlights, RawWorld};
+use crate::track::RawTracking;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,6 +32,8 @@ pub struct RawExperiment {
     pub yaw_encoding: Option<Sp<String>>,
     pub models: Option<Sp<Vec<Sp<RawModelEntry>>>>,
     pub outputs: Option<RawOutputs>,
+    /// Read by `vfmbench track` only (issue 13); `vfmbench experiment` ignores it.
+    pub tracking: Option<Sp<RawTracking>>,
 }
 
 impl RawExperiment {
@@ -49,6 +52,7 @@ impl RawExperiment {
             && self.yaw_encoding.is_none()
             && self.models.is_none()
             && self.outputs.is_none()
+            && self.tracking.is_none()
     }
 }
 

@@ -11,6 +11,7 @@ pub mod geometric;
 pub mod metrics;
 pub mod record;
 pub mod runner;
+pub mod tracking;
 
 pub use metrics::Metrics;
 pub use record::{FoldResult, ModelResult, RecordError, RunRecord};

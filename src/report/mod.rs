@@ -15,6 +15,7 @@ pub mod paper;
 pub mod plots;
 pub mod route_plots;
 pub mod routes;
+pub mod tracking;
 pub mod versus;
 
 pub use files::{metrics_csv, predictions_csv, read_record, write_run, METRICS_COLUMNS};

@@ -15,7 +15,9 @@
 //! Methods (the `method` column of `results/tracking/summary.csv`):
 //! `fixes` — the latest fix held until the next (no filter); `imu` — dead
 //! reckoning: the filter started from the first fix, then the IMU only;
-//! `fused` — the filter with every fix (gated).
+//! `fused` — the filter with every fix (gated; after
+//! `tracking.reset_after_rejections` consecutive rejections the next fix
+//! resets it).
 //!
 //! Must not: read files, import `config`, simulate, or see the truth (the
 //! caller scores the estimates).
@@ -38,13 +40,19 @@ pub mod defaults {
     /// χ²(4) quantile of this probability: 18.47 (PX4's EKF2 gates external
     /// vision at a few σ; 0.999 rejects one good fix in a thousand).
     pub const GATE_PROBABILITY: f64 = 0.999;
-    /// The drone starts each route at rest (the time base starts at rest);
-    /// 0.1 m/s (1σ) allows for the hover wobble.
-    pub const INIT_VELOCITY_SIGMA_M_S: f64 = 0.1;
-    /// Roll and pitch at the start (1σ): a drone levels its attitude from the
-    /// accelerometer's gravity vector before flight; 2° covers the flights'
-    /// 1° wobble and 3° lean.
-    pub const INIT_TILT_SIGMA_DEG: f64 = 2.0;
+    /// Velocity at the start of a route (1σ, the filter starts at rest): a
+    /// route starts at its first fix, wherever the drone is going then, so
+    /// the cruise speed (`tracking.timing.speed_m_s` default, 0.5 m/s).
+    pub const INIT_VELOCITY_SIGMA_M_S: f64 = 0.5;
+    /// Roll and pitch at the start (1σ, the filter starts level): the
+    /// flights lean 3° into a move and wobble 1° (`flights.oscillation`), so 4°.
+    pub const INIT_TILT_SIGMA_DEG: f64 = 4.0;
+    /// After this many consecutive fixes rejected by the gate, the filter is
+    /// reset to the next fix (position and heading, at rest and level, the
+    /// bias estimates kept) — a filter that has diverged would otherwise
+    /// reject every later fix; PX4's EKF2 likewise resets to external vision
+    /// when its fusion has been rejected for a while.
+    pub const RESET_AFTER_REJECTIONS: usize = 5;
     /// The gaps (seconds without a fix) measured by withholding fixes (issue 13).
     pub const GAPS_S: [f64; 3] = [1.0, 2.0, 5.0];
     /// The level prior of the PnP fix (as `pnp_level` in the paper experiments).
@@ -79,6 +87,7 @@ pub struct TrackingConfig {
     pub fix_sources: Vec<FixSource>,
     pub gaps_s: Vec<f64>,
     pub pnp_max_tilt_deg: f64,
+    pub reset_after_rejections: usize,
 }
 
 impl Default for TrackingConfig {
@@ -93,6 +102,7 @@ impl Default for TrackingConfig {
             fix_sources: vec![FixSource::Pnp, FixSource::Best],
             gaps_s: d::GAPS_S.to_vec(),
             pnp_max_tilt_deg: d::PNP_MAX_TILT_DEG,
+            reset_after_rejections: d::RESET_AFTER_REJECTIONS,
         }
     }
 }
@@ -108,6 +118,7 @@ pub struct RawTracking {
     pub fix_sources: Option<Sp<Vec<Sp<String>>>>,
     pub gaps_s: Option<Sp<Vec<f64>>>,
     pub pnp_max_tilt_deg: Option<Sp<f64>>,
+    pub reset_after_rejections: Option<Sp<i64>>,
 }
 
 /// Most gaps measured.
@@ -164,7 +175,18 @@ pub fn check_tracking(raw: &RawTracking, ck: &Checker) -> Result<TrackingConfig,
             g.value.clone()
         }
     };
-    Ok(TrackingConfig { timing, imu, gate_probability, init_velocity_sigma_m_s, init_tilt_sigma_deg, fix_sources, gaps_s, pnp_max_tilt_deg })
+    let reset_after_rejections = ck.count_in("tracking.reset_after_rejections", &raw.reset_after_rejections, d::RESET_AFTER_REJECTIONS, 1, 1000)?;
+    Ok(TrackingConfig {
+        timing,
+        imu,
+        gate_probability,
+        init_velocity_sigma_m_s,
+        init_tilt_sigma_deg,
+        fix_sources,
+        gaps_s,
+        pnp_max_tilt_deg,
+        reset_after_rejections,
+    })
 }
 
 /// The position of the `tracking:` key, for errors about the whole section.
@@ -189,6 +211,8 @@ pub struct RouteCounts {
     pub applied: usize,
     pub rejected: usize,
     pub singular: usize,
+    /// Resets to a fix after `reset_after` consecutive rejections.
+    pub resets: usize,
 }
 
 /// One route through the filter.
@@ -206,6 +230,10 @@ pub struct RouteInput<'a> {
     pub gravity: Vector3<f64>,
     /// Squared-Mahalanobis gate.
     pub gate: f64,
+    /// Consecutive rejections after which the next fix resets the filter
+    /// (`usize::MAX`: never), and the start's velocity and tilt 1σ used then.
+    pub reset_after: usize,
+    pub reset_sigmas: (f64, f64),
 }
 
 /// The filter's estimate at every frame of `r`, using the fix of frame `k`
@@ -214,6 +242,7 @@ pub struct RouteInput<'a> {
 pub fn run_route(r: &RouteInput, use_fix: &dyn Fn(usize) -> bool) -> (Vec<FrameEstimate>, RouteCounts) {
     let mut f = Eskf::new(r.init, r.init_cov, r.noise, r.gravity);
     let mut counts = RouteCounts::default();
+    let mut streak = 0usize;
     let mut out = Vec::with_capacity(r.frame_t.len());
     let dt = if r.imu.len() >= 2 { r.imu[1].t_s - r.imu[0].t_s } else { 0.0 };
     let mut t = r.frame_t.first().copied().unwrap_or(0.0);
@@ -235,16 +264,42 @@ pub fn run_route(r: &RouteInput, use_fix: &dyn Fn(usize) -> bool) -> (Vec<FrameE
         }
         if i > 0 && use_fix(i) {
             if let Some(fix) = &r.fixes[i] {
-                match f.update(fix, r.gate) {
-                    FixOutcome::Applied { .. } => counts.applied += 1,
-                    FixOutcome::Rejected { .. } => counts.rejected += 1,
-                    FixOutcome::Singular => counts.singular += 1,
+                if streak >= r.reset_after {
+                    reset_to(&mut f, fix, r.reset_sigmas);
+                    counts.resets += 1;
+                    streak = 0;
+                } else {
+                    match f.update(fix, r.gate) {
+                        FixOutcome::Applied { .. } => {
+                            counts.applied += 1;
+                            streak = 0;
+                        }
+                        FixOutcome::Rejected { .. } => {
+                            counts.rejected += 1;
+                            streak += 1;
+                        }
+                        FixOutcome::Singular => counts.singular += 1,
+                    }
                 }
             }
         }
         out.push(FrameEstimate { position: f.x.p, yaw_rad: f.x.yaw(), attitude: f.x.q, filter: Some((f.x, f.cov)) });
     }
     (out, counts)
+}
+
+/// Reset `f` to `fix`: position and heading from it, at rest and level
+/// (1σ `sigmas` = velocity, tilt), the bias estimates and their covariance kept.
+fn reset_to(f: &mut Eskf, fix: &Fix, sigmas: (f64, f64)) {
+    let (mut x, mut p) = initial_state(fix, sigmas.0, sigmas.1, 0.0, 0.0);
+    x.ab = f.x.ab;
+    x.wb = f.x.wb;
+    for i in eskf::AB..15 {
+        for j in eskf::AB..15 {
+            p[(i, j)] = f.cov[(i, j)];
+        }
+    }
+    *f = Eskf::new(x, p, f.noise, f.g);
 }
 
 /// The `fixes` method: the latest fix held (the first frame must have one;
@@ -289,3 +344,6 @@ pub fn initial_state(fix: &Fix, vel_sigma: f64, tilt_sigma_rad: f64, gyro_turn_o
 pub fn diag_cov(sigmas: [f64; 4]) -> Matrix4<f64> {
     Matrix4::from_diagonal(&nalgebra::Vector4::from(sigmas.map(|s| s * s)))
 }
+
+#[cfg(test)]
+mod tests;

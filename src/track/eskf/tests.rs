@@ -75,7 +75,18 @@ fn noise_free_imu_and_exact_fixes_track_the_true_pose_to_a_micrometre() {
     for i in 9..15 {
         cov[(i, i)] = 1e-10;
     }
-    let input = RouteInput { imu: &imu, frame_t: &frame_t, fixes: &fixes, init: truth_start(&tr), init_cov: cov, noise, gravity: gravity(G), gate: 1e9 };
+    let input = RouteInput {
+        imu: &imu,
+        frame_t: &frame_t,
+        fixes: &fixes,
+        init: truth_start(&tr),
+        init_cov: cov,
+        noise,
+        gravity: gravity(G),
+        gate: 1e9,
+        reset_after: usize::MAX,
+        reset_sigmas: (0.1, 0.03),
+    };
     let (est, counts) = run_route(&input, &|_| true);
     assert_eq!(counts.applied, 119);
     let worst = est.iter().zip(&frame_t).map(|(e, &t)| (e.position - tr.state(t).position).norm()).fold(0.0, f64::max);
@@ -108,6 +119,8 @@ fn a_static_imu_with_an_accelerometer_bias_drifts_half_b_t_squared() {
         noise: noise_of(&ImuConfig::default().noise()),
         gravity: gravity(G),
         gate: 1e9,
+        reset_after: usize::MAX,
+        reset_sigmas: (0.1, 0.03),
     };
     let (est, _) = run_route(&input, &|_| false);
     for (e, &t) in est.iter().zip(&frame_t) {
@@ -158,8 +171,18 @@ fn monte_carlo_mean_nees_lies_within_the_95_percent_chi2_bounds() {
         let yaw_err = wrap_pi(x0.yaw() - s0.euler.x);
         let dth = Vector3::new(tilt * rng::normal(&mut irng), tilt * rng::normal(&mut irng), yaw_err);
         x0.q = q_true * UnitQuaternion::from_scaled_axis(dth);
-        let input =
-            RouteInput { imu: &rec.samples, frame_t: &frame_t, fixes: &fixes, init: x0, init_cov: p0, noise: noise_of(&n), gravity: gravity(G), gate: 1e9 };
+        let input = RouteInput {
+            imu: &rec.samples,
+            frame_t: &frame_t,
+            fixes: &fixes,
+            init: x0,
+            init_cov: p0,
+            noise: noise_of(&n),
+            gravity: gravity(G),
+            gate: 1e9,
+            reset_after: usize::MAX,
+            reset_sigmas: (0.1, 0.03),
+        };
         let (est, _) = run_route(&input, &|_| true);
         for (k, (e, &t)) in est.iter().zip(&frame_t).enumerate().skip(1) {
             let (x, p) = e.filter.unwrap();
@@ -200,7 +223,18 @@ fn gating_rejects_an_injected_2_m_outlier() {
     let n = ImuConfig::default().noise();
     let (x0, p0) = initial_state(fixes[0].as_ref().unwrap(), 0.1, 2f64.to_radians(), n.gyro_turn_on, n.accel_turn_on);
     let gate = chi2_4_quantile(0.999);
-    let input = RouteInput { imu: &imu, frame_t: &frame_t, fixes: &fixes, init: x0, init_cov: p0, noise: noise_of(&n), gravity: gravity(G), gate };
+    let input = RouteInput {
+        imu: &imu,
+        frame_t: &frame_t,
+        fixes: &fixes,
+        init: x0,
+        init_cov: p0,
+        noise: noise_of(&n),
+        gravity: gravity(G),
+        gate,
+        reset_after: usize::MAX,
+        reset_sigmas: (0.1, 0.03),
+    };
     let (clean, counts) = run_route(&input, &|_| true);
     assert_eq!((counts.applied, counts.rejected), (59, 0), "every true fix passes the gate");
     // The filter just before frame 40, then a 2 m outlier (diagonally in the floor plan).
@@ -250,4 +284,49 @@ fn chi2_quantiles_of_four_degrees_of_freedom() {
     assert!((chi2_4_quantile(0.999) - 18.466827).abs() < 1e-5);
     assert!((wrap_pi(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
     assert!((wrap_pi(-0.1) + 0.1).abs() < 1e-15);
+}
+
+/// A filter that rejects `reset_after` fixes in a row is reset to the next
+/// one: here every fix from frame 20 on is 3 m off (a map shift the filter
+/// cannot know), so without the reset it would reject them all for ever.
+#[test]
+fn consecutive_rejections_reset_the_filter_to_the_next_fix() {
+    let frames = staircase(60, 4);
+    let tr = Trajectory::with_step_s(&frames, 0.1).unwrap();
+    let imu = ideal_imu(&tr, 0.005);
+    let frame_t: Vec<f64> = (0..frames.len()).map(|k| tr.time_of(k)).collect();
+    let sigma = [0.05, 0.05, 0.05, 3f64.to_radians()];
+    let shift = Vector3::new(3.0, 0.0, 0.0);
+    let fixes: Vec<Option<Fix>> = frame_t
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            let mut f = truth_fix(&tr, t, sigma);
+            if k >= 20 {
+                f.position += shift;
+            }
+            Some(f)
+        })
+        .collect();
+    let n = ImuConfig::default().noise();
+    let (x0, p0) = initial_state(fixes[0].as_ref().unwrap(), 0.1, 2f64.to_radians(), n.gyro_turn_on, n.accel_turn_on);
+    let mut input = RouteInput {
+        imu: &imu,
+        frame_t: &frame_t,
+        fixes: &fixes,
+        init: x0,
+        init_cov: p0,
+        noise: noise_of(&n),
+        gravity: gravity(G),
+        gate: chi2_4_quantile(0.999),
+        reset_after: 5,
+        reset_sigmas: (0.5, 4f64.to_radians()),
+    };
+    let (est, counts) = run_route(&input, &|_| true);
+    assert_eq!((counts.rejected, counts.resets), (5, 1), "{counts:?}");
+    let last = est.len() - 1;
+    assert!((est[last].position - (tr.state(frame_t[last]).position + shift)).norm() < 0.1, "the track follows the shifted fixes after the reset");
+    input.reset_after = usize::MAX;
+    let (_, never) = run_route(&input, &|_| true);
+    assert!(never.rejected >= 30 && never.resets == 0, "without the reset the shifted fixes stay rejected: {never:?}");
 }

@@ -1,0 +1,595 @@
+//! Tracking along the held-out routes (issue 13 §2): fixes-only, IMU-only
+//! dead reckoning and fused (ESKF) tracking, for each fix source, scored
+//! against the simulated truth.
+//!
+//! # What is run
+//!
+//! 1. The experiment's dataset and its usual run (`eval::run`: the by-flight
+//!    split, every model fitted and cross-validated) — that gives the best
+//!    regressor's held-out predictions and its CV metrics.
+//! 2. The routes: each test flight again (`sim::flight`, stream
+//!    `sim/flight/{i}`, the frames the dataset was drawn from), its time base
+//!    (`sim::timing`) and IMU (`sim::imu`, stream `sim/imu/{i}`). A route's
+//!    frames are its steps from its first dataset row to its last (every frame
+//!    in between that saw a marker is a dataset row: the dataset takes a
+//!    prefix of each flight's marker frames).
+//! 3. The fixes, at the route's dataset rows:
+//!    - `pnp`: `pose::estimate_level` on the row's detections, covariance
+//!      diagonal from the PnP errors on the *training* rows (1.4826 × the
+//!      median absolute error per channel: robust to the ambiguity flips that
+//!      the gate rejects anyway);
+//!    - the best regressor — of the non-`pnp` entries, the one with the lowest
+//!      CV horizontal RMSE √(RMSE_x² + RMSE_y²), fold RMSEs pooled as the
+//!      root mean square — its held-out predictions, covariance diagonal from
+//!      the same CV residuals (σ² = mean over folds of RMSE², per target; yaw
+//!      from the circular MAE, σ = MAE·√(π/2)).
+//! 4. Per source, from its first fix on the route that the next fix (within
+//!    1 s) agrees with (3√2 σ in position and heading, plus what the time base
+//!    allows in between): `fixes` (the latest fix held), `imu` (the ESKF
+//!    started at that fix, no further fixes) and
+//!    `fused` (every fix, gated at the χ²(4) quantile of
+//!    `tracking.gate_probability`).
+//!
+//! # What is scored
+//!
+//! Per frame: the horizontal position error √(dx² + dy²) (as `report::routes`),
+//! the absolute yaw error (degrees, wrapped), and NEES — for `imu` and `fused`
+//! the pose NEES (position and attitude, 6 degrees of freedom; consistent ≈ 6),
+//! for `fixes` the fix's own NEES against its stated covariance at the frames
+//! that have one (x, y, z, yaw: 4 degrees of freedom; consistent ≈ 4).
+//! Statistics as `report::routes::ErrorStats` (median, p95, max).
+//!
+//! Gaps: for each `tracking.gaps_s` value g, the fixes of windows of g seconds
+//! are withheld — one window every g + [`GAP_RECOVERY_S`] seconds from
+//! [`GAP_RECOVERY_S`] after the source's first fix — and the error is taken at
+//! the last frame of each window (g seconds, to within one frame, since the
+//! last fix) for `fixes` and `fused`. Beside that, every frame's error is
+//! binned by the time since the last fix it had ([`SINCE_FIX_BINS_S`]).
+//!
+//! Owns: the route assembly and the scores. Must not: write files or draw
+//! (`report::tracking` does).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Instant;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use crate::config::{Experiment, Target};
+use crate::dataset::Dataset;
+use crate::eval::metrics::quantile;
+use crate::generate::source::{experiment_dataset, SourceError};
+use crate::models::registry::PNP;
+use crate::pose::{estimate_level, MarkerMap};
+use crate::rng::SeedTree;
+use crate::sim::flight::simulate_flight;
+use crate::sim::imu::{gravity, simulate_imu};
+use crate::sim::timing::Trajectory;
+use crate::sim::{Camera, SimError, Warehouse};
+use crate::track::{
+    chi2_4_quantile, diag_cov, hold_fixes, initial_state, run_route, wrap_pi, Fix, FixSource, ProcessNoise, RouteCounts, RouteInput, TrackingConfig,
+};
+
+use super::runner::{run, EvalError, RunOutput};
+
+/// Seconds of fixes between two withheld windows (the filter re-converges).
+pub const GAP_RECOVERY_S: f64 = 3.0;
+/// Upper edges of the time-since-last-fix bins (s); the last bin is open.
+pub const SINCE_FIX_BINS_S: [f64; 5] = [0.25, 0.5, 1.0, 2.0, 5.0];
+/// Methods, in table order.
+pub const METHODS: [&str; 3] = ["fixes", "imu", "fused"];
+
+/// Why a tracking run could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackError {
+    #[error("the experiment has no `tracking:` section; add one (see experiments/tracking.yaml)")]
+    NoSection,
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+    #[error("simulation: {0}")]
+    Sim(#[from] SimError),
+    #[error("the marker map: {0}")]
+    Map(String),
+    #[error("the dataset has no detections (observations); a tracking run needs a simulated source")]
+    NoObservations,
+    #[error("fix source `best`: no regressor has cross-validated metrics for x, y, z and yaw (protocol.cv_folds must be >= 2)")]
+    NoBest,
+    #[error("fix source `pnp`: no training row gave a PnP pose, so its covariance cannot be estimated")]
+    NoPnpCovariance,
+}
+
+/// Median, p95, max of some values (finite ones), and their count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stats {
+    pub n: usize,
+    pub median: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+impl Stats {
+    pub fn of(v: impl IntoIterator<Item = f64>) -> Stats {
+        let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        Stats { n: v.len(), median: quantile(&v, 0.5), p95: quantile(&v, 0.95), max: v.last().copied().unwrap_or(f64::NAN) }
+    }
+}
+
+/// One summary row: a fix source × method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryRow {
+    pub fix_source: String,
+    pub method: &'static str,
+    pub error_m: Stats,
+    pub yaw_median_deg: f64,
+    pub mean_nees: f64,
+    /// Fixes applied and rejected by the gate (fused), or available (fixes).
+    pub applied: usize,
+    pub rejected: usize,
+}
+
+/// The error at the end of withheld windows of one length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GapRow {
+    pub fix_source: String,
+    pub method: &'static str,
+    pub gap_s: f64,
+    pub error_m: Stats,
+}
+
+/// Errors binned by the time since the last fix (natural gaps).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SinceFixRow {
+    pub fix_source: String,
+    pub method: &'static str,
+    /// `[lo, hi)` seconds; `hi` infinite for the last bin.
+    pub lo_s: f64,
+    pub hi_s: f64,
+    pub error_m: Stats,
+}
+
+/// One route's paths for the plots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoutePaths {
+    pub flight: u32,
+    pub truth: Vec<[f64; 2]>,
+    /// Per fix source: the fixes (frames that have one) and the fused path.
+    pub by_source: Vec<(String, Vec<[f64; 2]>, Vec<[f64; 2]>)>,
+}
+
+/// Everything a tracking run produced.
+pub struct TrackingRun {
+    pub run: RunOutput,
+    pub best: Option<(String, [f64; 4])>,
+    pub pnp_sigma: Option<[f64; 4]>,
+    pub routes: usize,
+    pub frames: usize,
+    pub route_seconds: f64,
+    pub summary: Vec<SummaryRow>,
+    pub gaps: Vec<GapRow>,
+    pub since_fix: Vec<SinceFixRow>,
+    pub paths: Vec<RoutePaths>,
+    pub gate: f64,
+    /// Wall seconds: dataset, models (eval::run), tracking (routes, fixes, filters).
+    pub dataset_s: f64,
+    pub models_s: f64,
+    pub tracking_s: f64,
+}
+
+/// One fix source on one route: fixes per frame.
+struct SourceFixes {
+    name: String,
+    fixes: Vec<Option<Fix>>,
+}
+
+/// The per-frame scores of one method on one route.
+#[derive(Default)]
+struct Scored {
+    err: Vec<f64>,
+    yaw_deg: Vec<f64>,
+    nees: Vec<f64>,
+    since_fix: Vec<f64>,
+}
+
+/// Run the tracking experiment `exp` (which must have a `tracking:` section).
+pub fn track(exp: &Experiment, on_stage: &dyn Fn(&str)) -> Result<TrackingRun, TrackError> {
+    let tc = exp.tracking.as_ref().ok_or(TrackError::NoSection)?;
+    let sim = exp.sim().ok_or(TrackError::NoObservations)?;
+    on_stage("simulating the dataset");
+    let t0 = Instant::now();
+    let (data, info) = experiment_dataset(exp, &|| {})?;
+    let dataset_s = t0.elapsed().as_secs_f64();
+    let obs = data.observations.as_deref().filter(|o| o.len() == data.len()).ok_or(TrackError::NoObservations)?;
+    on_stage("fitting and cross-validating the models");
+    let t1 = Instant::now();
+    let run_out = run(exp, &data, info, &|_| {})?;
+    let models_s = t1.elapsed().as_secs_f64();
+
+    on_stage("tracking the held-out routes");
+    let t2 = Instant::now();
+    let seeds = SeedTree::new(exp.seed);
+    let world = Warehouse::build(&sim.world, &mut seeds.stream("sim/world")).map_err(SimError::Layout)?;
+    let map = MarkerMap::from_world(&world).map_err(|e| TrackError::Map(e.to_string()))?;
+    let camera = Camera::new(&sim.camera);
+    let test_rows = &run_out.predictions.rows;
+    let test_set: BTreeSet<usize> = test_rows.iter().copied().collect();
+    let train_rows: Vec<usize> = (0..data.len()).filter(|r| !test_set.contains(r)).collect();
+    let pnp_fix = |r: usize| estimate_level(&obs[r], &map, &camera, Some(tc.pnp_max_tilt_deg)).map(|p| [p.x_m, p.y_m, p.z_m, p.yaw_deg]);
+
+    // Fix sources and their covariances.
+    let mut sources: Vec<(String, [f64; 4], BTreeMap<usize, [f64; 4]>)> = Vec::new();
+    let mut best_out = None;
+    let mut pnp_sigma = None;
+    for src in &tc.fix_sources {
+        match src {
+            FixSource::Pnp => {
+                let sigma = pnp_sigma_from(&data, &train_rows, &pnp_fix).ok_or(TrackError::NoPnpCovariance)?;
+                let fixes: BTreeMap<usize, [f64; 4]> = test_rows.par_iter().filter_map(|&r| pnp_fix(r).map(|f| (r, f))).collect();
+                pnp_sigma = Some(sigma);
+                sources.push(("pnp".to_string(), sigma, fixes));
+            }
+            FixSource::Best => {
+                let (name, sigma) = best_regressor(&run_out).ok_or(TrackError::NoBest)?;
+                let preds = predictions_of(&run_out, &name).ok_or(TrackError::NoBest)?;
+                let fixes = test_rows.iter().enumerate().map(|(i, &r)| (r, [preds[0][i], preds[1][i], preds[2][i], preds[3][i]])).collect();
+                best_out = Some((name.clone(), sigma));
+                sources.push((name, sigma, fixes));
+            }
+        }
+    }
+
+    // The routes: test flights, their rows by step.
+    let mut rows_of: BTreeMap<u32, BTreeMap<u32, usize>> = BTreeMap::new();
+    for &r in test_rows {
+        rows_of.entry(data.flight[r]).or_default().insert(data.step[r], r);
+    }
+    let gate = chi2_4_quantile(tc.gate_probability);
+    let noise = tc.imu.noise();
+    let pn = ProcessNoise { accel_noise: noise.accel_noise, gyro_noise: noise.gyro_noise, accel_walk: noise.accel_walk, gyro_walk: noise.gyro_walk };
+    let g = gravity(tc.imu.gravity_m_s2);
+    let flights_cfg = &sim.flights;
+    let routes: Vec<(u32, &BTreeMap<u32, usize>)> = rows_of.iter().map(|(f, m)| (*f, m)).collect();
+    let per_route: Vec<Result<RouteResult, SimError>> = routes
+        .par_iter()
+        .map(|&(flight, rows)| {
+            let fl = simulate_flight(&world, flights_cfg, &mut seeds.stream(&format!("sim/flight/{flight}")), flight as usize)?;
+            let (Some((&first, _)), Some((&last, _))) = (rows.first_key_value(), rows.last_key_value()) else { return Ok(RouteResult::default()) };
+            let frames = &fl.frames[..=(last as usize).min(fl.frames.len() - 1)];
+            let Some(tr) = Trajectory::new(frames, &tc.timing, flights_cfg.step_m, flights_cfg.yaw_step_deg) else { return Ok(RouteResult::default()) };
+            let imu = simulate_imu(&tr, &tc.imu, &mut seeds.stream(&format!("sim/imu/{flight}")));
+            let steps: Vec<u32> = (first..=last).collect();
+            let frame_t: Vec<f64> = steps.iter().map(|&s| tr.time_of(s as usize)).collect();
+            let truth: Vec<_> = frame_t.iter().map(|&t| tr.state(t)).collect();
+            let src_fixes: Vec<SourceFixes> = sources
+                .iter()
+                .map(|(name, sigma, fx)| SourceFixes {
+                    name: name.clone(),
+                    fixes: steps
+                        .iter()
+                        .map(|s| {
+                            rows.get(s).and_then(|r| fx.get(r)).map(|f| Fix {
+                                position: Vector3::new(f[0], f[1], f[2]),
+                                yaw_rad: f[3].to_radians(),
+                                cov: diag_cov(*sigma),
+                            })
+                        })
+                        .collect(),
+                })
+                .collect();
+            let ctx = RouteCtx { frame_t: &frame_t, truth: &truth, imu: &imu.samples, noise: pn, g, gate, tc };
+            Ok(score_route(flight, &ctx, &src_fixes))
+        })
+        .collect();
+    let mut results = Vec::with_capacity(per_route.len());
+    for r in per_route {
+        results.push(r?);
+    }
+    let tracking_s = t2.elapsed().as_secs_f64();
+
+    // Pool.
+    let names: Vec<String> = sources.iter().map(|s| s.0.clone()).collect();
+    let mut summary = Vec::new();
+    let mut gaps = Vec::new();
+    let mut since_fix = Vec::new();
+    for (si, name) in names.iter().enumerate() {
+        for (mi, method) in METHODS.iter().enumerate() {
+            let all = |f: &dyn Fn(&Scored) -> &Vec<f64>| -> Vec<f64> {
+                results.iter().filter_map(|r| r.scores.get(si)).flat_map(|s| f(&s[mi]).iter().copied()).collect()
+            };
+            let err = all(&|s| &s.err);
+            let nees = all(&|s| &s.nees);
+            let finite_nees: Vec<f64> = nees.iter().copied().filter(|v| v.is_finite()).collect();
+            let counts = results.iter().filter_map(|r| r.counts.get(si)).fold(RouteCounts::default(), |a, c| RouteCounts {
+                applied: a.applied + c.applied,
+                rejected: a.rejected + c.rejected,
+                singular: a.singular + c.singular,
+                resets: a.resets + c.resets,
+            });
+            let (applied, rejected) = match *method {
+                "fused" => (counts.applied, counts.rejected),
+                "fixes" => (all(&|s| &s.nees).iter().filter(|v| v.is_finite()).count(), 0),
+                _ => (0, 0),
+            };
+            summary.push(SummaryRow {
+                fix_source: name.clone(),
+                method,
+                error_m: Stats::of(err.iter().copied()),
+                yaw_median_deg: Stats::of(all(&|s| &s.yaw_deg)).median,
+                mean_nees: if finite_nees.is_empty() { f64::NAN } else { finite_nees.iter().sum::<f64>() / finite_nees.len() as f64 },
+                applied,
+                rejected,
+            });
+            if *method != "imu" {
+                let since = all(&|s| &s.since_fix);
+                let mut lo = 0.0;
+                for hi in SINCE_FIX_BINS_S.iter().copied().chain([f64::INFINITY]) {
+                    let e = err.iter().zip(&since).filter(|(_, &t)| t >= lo - 1e-9 && t < hi - 1e-9).map(|(e, _)| *e);
+                    since_fix.push(SinceFixRow { fix_source: name.clone(), method, lo_s: lo, hi_s: hi, error_m: Stats::of(e) });
+                    lo = hi;
+                }
+                for (gi, &gap) in tc.gaps_s.iter().enumerate() {
+                    let e: Vec<f64> = results
+                        .iter()
+                        .filter_map(|r| r.gap_errors.get(si))
+                        .flat_map(|gs| gs[gi][if *method == "fixes" { 0 } else { 1 }].iter().copied())
+                        .collect();
+                    gaps.push(GapRow { fix_source: name.clone(), method, gap_s: gap, error_m: Stats::of(e) });
+                }
+            }
+        }
+    }
+    let frames = results.iter().map(|r| r.frames).sum();
+    let route_seconds = results.iter().map(|r| r.seconds).sum();
+    let mut paths: Vec<RoutePaths> = results.iter().filter_map(|r| r.paths.clone()).collect();
+    paths.sort_by_key(|p| p.flight);
+    Ok(TrackingRun {
+        routes: results.iter().filter(|r| r.frames > 0).count(),
+        run: run_out,
+        best: best_out,
+        pnp_sigma,
+        frames,
+        route_seconds,
+        summary,
+        gaps,
+        since_fix,
+        paths,
+        gate,
+        dataset_s,
+        models_s,
+        tracking_s,
+    })
+}
+
+/// 1.4826 × the median absolute PnP error per channel over (at most 4000 of) `rows`.
+fn pnp_sigma_from(data: &Dataset, rows: &[usize], pnp_fix: &(dyn Fn(usize) -> Option<[f64; 4]> + Sync)) -> Option<[f64; 4]> {
+    let stride = rows.len().div_ceil(4000).max(1);
+    let picked: Vec<usize> = rows.iter().copied().step_by(stride).collect();
+    let errs: Vec<[f64; 4]> = picked
+        .par_iter()
+        .filter_map(|&r| {
+            let f = pnp_fix(r)?;
+            let t = [data.targets[0][r], data.targets[1][r], data.targets[2][r], data.targets[3][r]];
+            Some([f[0] - t[0], f[1] - t[1], f[2] - t[2], wrap_pi((f[3] - t[3]).to_radians())])
+        })
+        .collect();
+    if errs.is_empty() {
+        return None;
+    }
+    let mut out = [0.0; 4];
+    for (c, o) in out.iter_mut().enumerate() {
+        let mut v: Vec<f64> = errs.iter().map(|e| e[c].abs()).filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        *o = (1.4826 * quantile(&v, 0.5)).max(1e-6);
+    }
+    Some(out)
+}
+
+/// The non-pnp entry with the lowest CV horizontal RMSE, and its 1σ per target (m, m, m, rad).
+pub fn best_regressor(run: &RunOutput) -> Option<(String, [f64; 4])> {
+    let results = &run.record.results;
+    let mut names: Vec<&str> = Vec::new();
+    for r in results.iter().filter(|r| r.family != PNP) {
+        if !names.contains(&r.model.as_str()) {
+            names.push(&r.model);
+        }
+    }
+    let sigma_of = |name: &str| -> Option<[f64; 4]> {
+        let mut out = [0.0; 4];
+        for (k, t) in Target::ALL.iter().enumerate() {
+            let r = results.iter().find(|r| r.model == name && r.target == t.name())?;
+            if r.cv.is_empty() {
+                return None;
+            }
+            let n = r.cv.len() as f64;
+            out[k] = if t.is_angle() {
+                let mae = r.cv.iter().map(|f| f.metrics.circular_mae.unwrap_or(f.metrics.mae)).sum::<f64>() / n;
+                (mae * (std::f64::consts::PI / 2.0).sqrt()).to_radians()
+            } else {
+                (r.cv.iter().map(|f| f.metrics.rmse * f.metrics.rmse).sum::<f64>() / n).sqrt()
+            };
+        }
+        out.iter().all(|v| v.is_finite() && *v > 0.0).then_some(out)
+    };
+    names.into_iter().filter_map(|n| sigma_of(n).map(|s| (n.to_string(), s))).fold(None, |b: Option<(String, [f64; 4])>, c| {
+        if b.as_ref().is_none_or(|b| c.1[0].hypot(c.1[1]) < b.1[0].hypot(b.1[1])) {
+            Some(c)
+        } else {
+            b
+        }
+    })
+}
+
+/// The held-out predictions (x, y, z, yaw in degrees) of entry `name`, in test-row order.
+fn predictions_of(run: &RunOutput, name: &str) -> Option<[Vec<f64>; 4]> {
+    let get = |t: Target| -> Option<Vec<f64>> {
+        let tp = run.predictions.by_target.iter().find(|p| p.target == t)?;
+        tp.models.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone())
+    };
+    Some([get(Target::X)?, get(Target::Y)?, get(Target::Z)?, get(Target::Yaw)?])
+}
+
+struct RouteCtx<'a> {
+    frame_t: &'a [f64],
+    truth: &'a [crate::sim::timing::MotionState],
+    imu: &'a [crate::sim::imu::ImuSample],
+    noise: ProcessNoise,
+    g: Vector3<f64>,
+    gate: f64,
+    tc: &'a TrackingConfig,
+}
+
+#[derive(Default)]
+struct RouteResult {
+    frames: usize,
+    seconds: f64,
+    /// Per source: the three methods' scores.
+    scores: Vec<[Scored; 3]>,
+    counts: Vec<RouteCounts>,
+    /// Per source, per gap: [fixes, fused] errors at window ends.
+    gap_errors: Vec<Vec<[Vec<f64>; 2]>>,
+    paths: Option<RoutePaths>,
+}
+
+fn score_route(flight: u32, ctx: &RouteCtx, sources: &[SourceFixes]) -> RouteResult {
+    let n = ctx.frame_t.len();
+    let mut out =
+        RouteResult { frames: n, seconds: ctx.frame_t.last().copied().unwrap_or(0.0) - ctx.frame_t.first().copied().unwrap_or(0.0), ..RouteResult::default() };
+    let truth_xy: Vec<[f64; 2]> = ctx.truth.iter().map(|s| [s.position.x, s.position.y]).collect();
+    let mut paths = RoutePaths { flight, truth: truth_xy, by_source: Vec::new() };
+    let tc = ctx.tc;
+    for src in sources {
+        // The start: the first fix that the next fix (within a second) agrees
+        // with — a first fix that is an outlier (a PnP ambiguity flip turns the
+        // heading by ~180°) would start the filter on a wrong heading, and the
+        // staircase's accelerations, rotated by it, would run the track away.
+        let agrees = |k: usize| -> bool {
+            let Some(a) = src.fixes[k].as_ref() else { return false };
+            src.fixes
+                .iter()
+                .enumerate()
+                .skip(k + 1)
+                .take_while(|(j, _)| ctx.frame_t[*j] - ctx.frame_t[k] <= 1.0)
+                .find_map(|(j, b)| b.as_ref().map(|b| (j, b)))
+                .is_some_and(|(j, b)| {
+                    let dt = ctx.frame_t[j] - ctx.frame_t[k];
+                    let sxy = a.cov[(0, 0)].max(a.cov[(1, 1)]).sqrt();
+                    let dxy = (a.position.x - b.position.x).hypot(a.position.y - b.position.y);
+                    let dyaw = wrap_pi(a.yaw_rad - b.yaw_rad).abs();
+                    dxy <= 3.0 * std::f64::consts::SQRT_2 * sxy + tc.timing.speed_m_s * dt
+                        && dyaw <= 3.0 * std::f64::consts::SQRT_2 * a.cov[(3, 3)].sqrt() + tc.timing.yaw_rate_deg_s.to_radians() * dt
+                })
+        };
+        let Some(start) = (0..src.fixes.len()).find(|&k| agrees(k)) else {
+            out.scores.push(Default::default());
+            out.counts.push(RouteCounts::default());
+            out.gap_errors.push(tc.gaps_s.iter().map(|_| [Vec::new(), Vec::new()]).collect());
+            paths.by_source.push((src.name.clone(), Vec::new(), Vec::new()));
+            continue;
+        };
+        let fixes = &src.fixes[start..];
+        let frame_t = &ctx.frame_t[start..];
+        let truth = &ctx.truth[start..];
+        let Some(f0) = fixes[0].as_ref() else { continue };
+        let n = ctx.tc.imu.noise();
+        let (x0, p0) = initial_state(f0, tc.init_velocity_sigma_m_s, tc.init_tilt_sigma_deg.to_radians(), n.gyro_turn_on, n.accel_turn_on);
+        let input = RouteInput {
+            imu: ctx.imu,
+            frame_t,
+            fixes,
+            init: x0,
+            init_cov: p0,
+            noise: ctx.noise,
+            gravity: ctx.g,
+            gate: ctx.gate,
+            reset_after: tc.reset_after_rejections,
+            reset_sigmas: (tc.init_velocity_sigma_m_s, tc.init_tilt_sigma_deg.to_radians()),
+        };
+        let all = |_: usize| true;
+        let (fused, counts) = run_route(&input, &all);
+        let (imu_only, _) = run_route(&input, &|_| false);
+        let held = hold_fixes(fixes, &all);
+        // Time since the last fix at each frame.
+        let mut since = Vec::with_capacity(fixes.len());
+        let mut last_t = frame_t[0];
+        for (k, f) in fixes.iter().enumerate() {
+            if f.is_some() {
+                last_t = frame_t[k];
+            }
+            since.push(frame_t[k] - last_t);
+        }
+        let err = |p: &Vector3<f64>, k: usize| (p.x - truth[k].position.x).hypot(p.y - truth[k].position.y);
+        let yaw_err = |y: f64, k: usize| wrap_pi(y - truth[k].euler.x).to_degrees().abs();
+        let q_true = |k: usize| UnitQuaternion::from_rotation_matrix(&truth[k].rotation);
+        let mut s_fix = Scored::default();
+        for (k, h) in held.iter().enumerate() {
+            let (p, y) = h.unwrap_or((Vector3::repeat(f64::NAN), f64::NAN));
+            s_fix.err.push(err(&p, k));
+            s_fix.yaw_deg.push(yaw_err(y, k));
+            s_fix.since_fix.push(since[k]);
+            s_fix.nees.push(fixes[k].as_ref().map_or(f64::NAN, |f| fix_nees(f, &truth[k].position, truth[k].euler.x)));
+        }
+        let score_filter = |est: &[crate::track::FrameEstimate], with_since: bool| {
+            let mut s = Scored::default();
+            for (k, e) in est.iter().enumerate() {
+                s.err.push(err(&e.position, k));
+                s.yaw_deg.push(yaw_err(e.yaw_rad, k));
+                if with_since {
+                    s.since_fix.push(since[k]);
+                }
+                let nees = e.filter.and_then(|(x, p)| crate::track::Eskf::new(x, p, ctx.noise, ctx.g).pose_nees(&truth[k].position, &q_true(k)));
+                s.nees.push(if k == 0 { f64::NAN } else { nees.unwrap_or(f64::NAN) });
+            }
+            s
+        };
+        let s_fused = score_filter(&fused, true);
+        let s_imu = score_filter(&imu_only, false);
+        // Withheld windows.
+        let mut gap_errs = Vec::new();
+        for &gap in &tc.gaps_s {
+            let t_first = frame_t[0];
+            let period = gap + GAP_RECOVERY_S;
+            let withheld = |k: usize| {
+                let u = frame_t[k] - t_first - GAP_RECOVERY_S;
+                u >= 0.0 && u.rem_euclid(period) < gap
+            };
+            let keep = |k: usize| !withheld(k);
+            // Time since the last fix the gapped run had, per frame.
+            let mut last = frame_t[0];
+            let since_g: Vec<f64> = (0..fixes.len())
+                .map(|k| {
+                    if fixes[k].is_some() && keep(k) {
+                        last = frame_t[k];
+                    }
+                    frame_t[k] - last
+                })
+                .collect();
+            // Window ends: the last withheld frame of each window that ran (nearly) its full length.
+            let step = frame_t.get(1).map_or(0.0, |t1| t1 - frame_t[0]);
+            let ends: Vec<usize> =
+                (0..fixes.len()).filter(|&k| withheld(k) && (k + 1 == fixes.len() || !withheld(k + 1)) && since_g[k] >= gap - 1.5 * step).collect();
+            let (g_fused, _) = run_route(&input, &keep);
+            let g_held = hold_fixes(fixes, &keep);
+            let e_fix: Vec<f64> = ends.iter().map(|&k| g_held[k].map_or(f64::NAN, |(p, _)| err(&p, k))).collect();
+            let e_fused: Vec<f64> = ends.iter().map(|&k| err(&g_fused[k].position, k)).collect();
+            gap_errs.push([e_fix, e_fused]);
+        }
+        out.gap_errors.push(gap_errs);
+        paths.by_source.push((
+            src.name.clone(),
+            fixes.iter().flatten().map(|f| [f.position.x, f.position.y]).collect(),
+            fused.iter().map(|e| [e.position.x, e.position.y]).collect(),
+        ));
+        out.scores.push([s_fix, s_imu, s_fused]);
+        out.counts.push(counts);
+    }
+    out.paths = Some(paths);
+    out
+}
+
+/// The fix's NEES against its own covariance (x, y, z, yaw).
+fn fix_nees(f: &Fix, p: &Vector3<f64>, yaw: f64) -> f64 {
+    let e = nalgebra::Vector4::new(f.position.x - p.x, f.position.y - p.y, f.position.z - p.z, wrap_pi(f.yaw_rad - yaw));
+    f.cov.try_inverse().map_or(f64::NAN, |ci| (e.transpose() * ci * e)[(0, 0)])
+}
