@@ -13,6 +13,7 @@ mod parity;
 mod pnp_parity;
 mod report;
 mod shipped;
+mod track;
 
 pub mod util {
     use std::path::{Path, PathBuf};

@@ -1,6 +1,6 @@
 //! `vfmbench track FILE [--results DIR]`: the tracking run of issue 13 —
 //! load the experiment (it must have a `tracking:` section), run
-//! `eval::tracking::track`, write `<results>/tracking/` atomically
+//! `generate::source::experiment_dataset` and `eval::tracking::track`, write `<results>/tracking/` atomically
 //! (`report::tracking`), print the summary and the wall times.
 
 use std::path::PathBuf;
@@ -10,6 +10,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 
 use crate::eval::tracking::track;
+use crate::generate::source::experiment_dataset;
 use crate::io::write_dir_atomic;
 use crate::rng::SeedTree;
 use crate::sim::Warehouse;
@@ -29,12 +30,15 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     let t0 = Instant::now();
     let exp = load_experiment(&a.file)?;
     let Some(tc) = exp.tracking.clone() else { bail!("{}: has no `tracking:` section; see experiments/tracking.yaml", a.file) };
-    let r = track(&exp, &|stage| {
+    let stage = |s: &str| {
         if !quiet {
-            warn!("track: {stage}");
+            warn!("track: {s}");
         }
-    })
-    .with_context(|| format!("tracking {}", a.file))?;
+    };
+    stage("simulating the dataset");
+    let t1 = Instant::now();
+    let (data, info) = experiment_dataset(&exp, &|| {}).with_context(|| format!("simulating {}", a.file))?;
+    let r = track(&exp, &data, info, t1.elapsed().as_secs_f64(), &stage).with_context(|| format!("tracking {}", a.file))?;
     let world = exp.sim().and_then(|s| Warehouse::build(&s.world, &mut SeedTree::new(exp.seed).stream("sim/world")).ok());
     let files = crate::report::tracking::files(&r, &tc, world.as_ref(), &exp.name).map_err(anyhow::Error::msg)?;
     let dir = a.results.join("tracking");

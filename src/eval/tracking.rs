@@ -4,7 +4,8 @@
 //!
 //! # What is run
 //!
-//! 1. The experiment's dataset and its usual run (`eval::run`: the by-flight
+//! 1. The experiment's dataset (handed in: `generate` sits above `eval`) and
+//!    its usual run (`eval::run`: the by-flight
 //!    split, every model fitted and cross-validated) — that gives the best
 //!    regressor's held-out predictions and its CV metrics.
 //! 2. The routes: each test flight again (`sim::flight`, stream
@@ -58,7 +59,6 @@ use rayon::prelude::*;
 use crate::config::{Experiment, Target};
 use crate::dataset::Dataset;
 use crate::eval::metrics::quantile;
-use crate::generate::source::{experiment_dataset, SourceError};
 use crate::models::registry::PNP;
 use crate::pose::{estimate_level, MarkerMap};
 use crate::rng::SeedTree;
@@ -70,6 +70,7 @@ use crate::track::{
     chi2_4_quantile, diag_cov, hold_fixes, initial_state, run_route, wrap_pi, Fix, FixSource, ProcessNoise, RouteCounts, RouteInput, TrackingConfig,
 };
 
+use super::record::DatasetInfo;
 use super::runner::{run, EvalError, RunOutput};
 
 /// Seconds of fixes between two withheld windows (the filter re-converges).
@@ -85,9 +86,7 @@ pub enum TrackError {
     #[error("the experiment has no `tracking:` section; add one (see experiments/tracking.yaml)")]
     NoSection,
     #[error(transparent)]
-    Source(#[from] SourceError),
-    #[error(transparent)]
-    Eval(#[from] EvalError),
+    Eval(#[from] Box<EvalError>),
     #[error("simulation: {0}")]
     Sim(#[from] SimError),
     #[error("the marker map: {0}")]
@@ -150,13 +149,20 @@ pub struct SinceFixRow {
     pub error_m: Stats,
 }
 
+/// One fix source's paths on a route: its name, its fixes (frames that have
+/// one) and the fused track, in the floor plan.
+pub type SourcePaths = (String, Vec<[f64; 2]>, Vec<[f64; 2]>);
+
+/// A fix source: its name, its 1σ (m, m, m, rad) and its fix per dataset row.
+type SourceDef = (String, [f64; 4], BTreeMap<usize, [f64; 4]>);
+
 /// One route's paths for the plots.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RoutePaths {
     pub flight: u32,
     pub truth: Vec<[f64; 2]>,
     /// Per fix source: the fixes (frames that have one) and the fused path.
-    pub by_source: Vec<(String, Vec<[f64; 2]>, Vec<[f64; 2]>)>,
+    pub by_source: Vec<SourcePaths>,
 }
 
 /// Everything a tracking run produced.
@@ -193,18 +199,16 @@ struct Scored {
     since_fix: Vec<f64>,
 }
 
-/// Run the tracking experiment `exp` (which must have a `tracking:` section).
-pub fn track(exp: &Experiment, on_stage: &dyn Fn(&str)) -> Result<TrackingRun, TrackError> {
+/// Run the tracking experiment `exp` (which must have a `tracking:` section)
+/// on its simulated dataset `data` (`generate::source::experiment_dataset`,
+/// which took `dataset_s` seconds).
+pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64, on_stage: &dyn Fn(&str)) -> Result<TrackingRun, TrackError> {
     let tc = exp.tracking.as_ref().ok_or(TrackError::NoSection)?;
     let sim = exp.sim().ok_or(TrackError::NoObservations)?;
-    on_stage("simulating the dataset");
-    let t0 = Instant::now();
-    let (data, info) = experiment_dataset(exp, &|| {})?;
-    let dataset_s = t0.elapsed().as_secs_f64();
     let obs = data.observations.as_deref().filter(|o| o.len() == data.len()).ok_or(TrackError::NoObservations)?;
     on_stage("fitting and cross-validating the models");
     let t1 = Instant::now();
-    let run_out = run(exp, &data, info, &|_| {})?;
+    let run_out = run(exp, data, info, &|_| {}).map_err(Box::new)?;
     let models_s = t1.elapsed().as_secs_f64();
 
     on_stage("tracking the held-out routes");
@@ -219,13 +223,13 @@ pub fn track(exp: &Experiment, on_stage: &dyn Fn(&str)) -> Result<TrackingRun, T
     let pnp_fix = |r: usize| estimate_level(&obs[r], &map, &camera, Some(tc.pnp_max_tilt_deg)).map(|p| [p.x_m, p.y_m, p.z_m, p.yaw_deg]);
 
     // Fix sources and their covariances.
-    let mut sources: Vec<(String, [f64; 4], BTreeMap<usize, [f64; 4]>)> = Vec::new();
+    let mut sources: Vec<SourceDef> = Vec::new();
     let mut best_out = None;
     let mut pnp_sigma = None;
     for src in &tc.fix_sources {
         match src {
             FixSource::Pnp => {
-                let sigma = pnp_sigma_from(&data, &train_rows, &pnp_fix).ok_or(TrackError::NoPnpCovariance)?;
+                let sigma = pnp_sigma_from(data, &train_rows, &pnp_fix).ok_or(TrackError::NoPnpCovariance)?;
                 let fixes: BTreeMap<usize, [f64; 4]> = test_rows.par_iter().filter_map(|&r| pnp_fix(r).map(|f| (r, f))).collect();
                 pnp_sigma = Some(sigma);
                 sources.push(("pnp".to_string(), sigma, fixes));

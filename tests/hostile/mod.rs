@@ -33,7 +33,7 @@ use crate::util::*;
 /// The size of the battery as stated in the README's reliability section:
 /// property cases + corpus files + hand-written cases. Adding cases changes
 /// it; then update both.
-pub const STATED_SIZE: usize = 4791;
+pub const STATED_SIZE: usize = 4797;
 
 /// (what, how many) for each part of the battery.
 pub fn size() -> Vec<(&'static str, usize)> {

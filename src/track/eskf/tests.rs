@@ -155,8 +155,8 @@ fn monte_carlo_mean_nees_lies_within_the_95_percent_chi2_bounds() {
             .iter()
             .map(|&t| {
                 let mut f = truth_fix(&tr, t, sigma);
-                for i in 0..3 {
-                    f.position[i] += sigma[i] * rng::normal(&mut frng);
+                for (i, s) in sigma.iter().take(3).enumerate() {
+                    f.position[i] += s * rng::normal(&mut frng);
                 }
                 f.yaw_rad += sigma[3] * rng::normal(&mut frng);
                 Some(f)
@@ -240,8 +240,9 @@ fn gating_rejects_an_injected_2_m_outlier() {
     // The filter just before frame 40, then a 2 m outlier (diagonally in the floor plan).
     let (x, p) = clean[39].filter.unwrap();
     let mut f = Eskf::new(x, p, noise_of(&n), gravity(G));
-    for k in (frame_t[39] / 0.005).round() as usize..(frame_t[40] / 0.005).round() as usize {
-        f.propagate(&imu[k].accel, &imu[k].gyro, 0.005);
+    let (k0, k1) = ((frame_t[39] / 0.005).round() as usize, (frame_t[40] / 0.005).round() as usize);
+    for s in &imu[k0..k1] {
+        f.propagate(&s.accel, &s.gyro, 0.005);
     }
     let good = truth_fix(&tr, frame_t[40], sigma);
     let mut bad = good;

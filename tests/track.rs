@@ -1,0 +1,61 @@
+//! `vfmbench track` end to end (issue 13): the files it writes, their
+//! schema, that two runs write the same bytes, and that bad input is refused
+//! with exit 2 and nothing written.
+
+use crate::util::*;
+
+/// A small tracking experiment: 16 flights, PnP and one regressor.
+const SMALL: &str = "name: tracking\nseed: 5\nflights: {count: 16, samples: 1000}\nprotocol: {split: by_flight, cv_folds: 2}\nmodels:\n  - model: knn\ntracking:\n  gaps_s: [1, 2]\n";
+
+#[test]
+fn track_writes_the_summary_gaps_plots_and_report_the_same_way_twice() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("tracking.yaml"), SMALL).unwrap();
+    let out = run_in(tmp.path(), &["-q", "track", "tracking.yaml", "--results", "a"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let dir = tmp.path().join("a/tracking");
+    for f in ["summary.csv", "gaps.csv", "since_fix.csv", "report.md", "plots/routes_pnp.png", "plots/routes_knn.png", "plots/error_vs_since_fix.png"] {
+        assert!(dir.join(f).is_file(), "{f} written");
+    }
+    let summary = Csv::parse(&std::fs::read_to_string(dir.join("summary.csv")).unwrap());
+    for col in ["fix_source", "method", "median_m", "p95_m", "max_m", "yaw_median_deg", "mean_nees"] {
+        assert!(summary.header.iter().any(|h| h == col), "column {col}");
+    }
+    let n = summary.rows.len();
+    let pairs: Vec<(String, String)> = (0..n).map(|r| (summary.get(r, "fix_source").to_string(), summary.get(r, "method").to_string())).collect();
+    let want: Vec<(String, String)> =
+        ["pnp", "knn"].iter().flat_map(|s| ["fixes", "imu", "fused"].iter().map(move |m| (s.to_string(), m.to_string()))).collect();
+    assert_eq!(pairs, want);
+    for r in 0..n {
+        let med: f64 = summary.get(r, "median_m").parse().unwrap();
+        assert!(med.is_finite() && med >= 0.0);
+    }
+    // PnP fused beats holding the last PnP fix in the median (the point of fusion).
+    let med = |s: &str, m: &str| -> f64 {
+        (0..n).find(|&r| summary.get(r, "fix_source") == s && summary.get(r, "method") == m).map(|r| summary.get(r, "median_m").parse().unwrap()).unwrap()
+    };
+    assert!(med("pnp", "fused") < med("pnp", "fixes"), "fused {} vs fixes {}", med("pnp", "fused"), med("pnp", "fixes"));
+    assert!(med("pnp", "imu") > med("pnp", "fused"), "unaided dead reckoning drifts");
+    let gaps = Csv::parse(&std::fs::read_to_string(dir.join("gaps.csv")).unwrap());
+    assert_eq!(gaps.rows.len(), 2 * 2 * 2, "2 sources × fixes/fused × 2 gaps");
+    // Deterministic: a second run writes the same tables and figures.
+    let out = run_in(tmp.path(), &["-q", "--threads", "1", "track", "tracking.yaml", "--results", "b"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    for f in ["summary.csv", "gaps.csv", "since_fix.csv", "report.md", "plots/routes_pnp.png"] {
+        assert_eq!(std::fs::read(dir.join(f)).unwrap(), std::fs::read(tmp.path().join("b/tracking").join(f)).unwrap(), "{f} differs between runs");
+    }
+}
+
+#[test]
+fn track_refuses_an_experiment_without_a_tracking_section_and_bad_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("plain.yaml"), "name: plain\nprotocol: {split: by_flight}\nmodels:\n  - model: knn\n").unwrap();
+    std::fs::write(tmp.path().join("bad.yaml"), "name: bad\nprotocol: {split: by_flight}\nmodels:\n  - model: knn\ntracking:\n  gaps_s: [0]\n").unwrap();
+    for (f, want) in [("plain.yaml", "has no `tracking:` section"), ("bad.yaml", "tracking.gaps_s[0]")] {
+        let out = run_in(tmp.path(), &["-q", "track", f]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{f}: {err}");
+        assert!(err.starts_with("error: ") && err.contains(want), "{f}: {err}");
+        assert!(!tmp.path().join("results").exists(), "{f}: nothing written");
+    }
+}
