@@ -43,6 +43,7 @@ mod report;
 mod shared;
 mod simulate;
 mod sweep;
+mod track;
 mod verify;
 
 pub use detect::DEFAULT_MAX_PIXELS;
@@ -101,6 +102,9 @@ enum Cmd {
     /// Real footage → dataset CSV: detect markers in images, undistort, build
     /// the paper's feature rows, join the ground-truth poses.
     Features(footage::FeaturesArgs),
+    /// Track the held-out routes with fixes, IMU dead reckoning and the fused
+    /// ESKF (an experiment with a `tracking:` section); write results/tracking/.
+    Track(track::Args),
 }
 
 /// Entry point for the binary; returns the exit code on success.
@@ -133,6 +137,7 @@ pub fn main<I: IntoIterator<Item = OsString>>(args: I) -> Result<ExitCode> {
         Cmd::Camera(a) => footage::camera(a),
         Cmd::Map(a) => footage::map(a),
         Cmd::Features(a) => footage::features(a, quiet),
+        Cmd::Track(a) => track::run(a, quiet),
     };
     match res {
         Err(e) if is_stdout_closed(&e) => Ok(ExitCode::SUCCESS),
