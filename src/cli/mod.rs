@@ -87,7 +87,7 @@ enum Cmd {
     /// Detect DICT_6X6_250 ArUco markers in PNG/JPEG images (rendered frames or
     /// real photos of printed markers).
     Detect(detect::Args),
-    /// Decode the Code 128, QR Code and Data Matrix symbols in PNG/JPEG/WebP images
+    /// Decode the Code 128, QR Code and Data Matrix symbols in PNG/JPEG images
     /// (rendered frames, survey frames or photographs).
     Labels(labels::Args),
     /// Count the boxes on every rack from a survey (inventory file): both
