@@ -31,6 +31,8 @@ use crate::check::elide;
 use crate::features::FeatureEncoder;
 use crate::matrix::Matrix;
 use crate::observe::Detection;
+use crate::pose::MarkerMap;
+use crate::sim::Camera;
 
 /// A field longer than this many characters is shown cut in the middle in an
 /// error message (an unclosed quote makes one field of the rest of the file).
@@ -59,6 +61,17 @@ pub struct Dataset {
     /// instead of the features. Not part of the CSV, so not of the SHA-256; a
     /// dataset read from CSV has none.
     pub observations: Option<Vec<Vec<Detection>>>,
+    /// The camera and marker map those detections are read with, when they
+    /// came from files beside a CSV (`geometry:`) rather than from a simulated
+    /// world (whose camera and map the experiment gives). Not part of the CSV.
+    pub scene: Option<Scene>,
+}
+
+/// A real setup's camera (pinhole intrinsics, mount) and marker map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    pub map: MarkerMap,
+    pub camera: Camera,
 }
 
 /// Why a dataset file was refused.
@@ -218,7 +231,7 @@ impl Dataset {
         if flight.is_empty() {
             return Err(DatasetError::NoRows { path: p() });
         }
-        Ok(Dataset { feature_names, x: Matrix::from_vec(flight.len(), nf, data), targets, flight, step, observations: None })
+        Ok(Dataset { feature_names, x: Matrix::from_vec(flight.len(), nf, data), targets, flight, step, observations: None, scene: None })
     }
 }
 
@@ -341,6 +354,7 @@ mod tests {
             flight: vec![0, 1],
             step: vec![3, 0],
             observations: None,
+            scene: None,
         }
     }
 

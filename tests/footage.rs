@@ -1,7 +1,10 @@
 //! Real footage in, end to end: `render` → `camera` + `map` → poses from
 //! truth.json → `features` gives the rows the rendered observation mode gives
-//! for the same frames, and the CSV runs as a `dataset:` experiment; the
-//! command's refusals (missing pose, bad files, wrong image size) exit 2 and
+//! for the same frames, and the CSV runs as a `dataset:` experiment — with
+//! `model: pnp` too, through `geometry:` (the corners, camera and map files),
+//! predicting exactly what the rendered observation mode's pnp predicts on
+//! those frames; the command's refusals (missing pose, bad files, wrong image
+//! size) and `geometry:`'s (mismatched corners, no or two mounts) exit 2 and
 //! write nothing.
 
 use std::path::Path;
@@ -10,8 +13,11 @@ use vfmbench::config::Source;
 use vfmbench::dataset::Dataset;
 use vfmbench::features::FeatureEncoder;
 use vfmbench::generate::frames::render_frames;
+use vfmbench::generate::source::experiment_dataset;
 use vfmbench::observe::RenderedObserver;
+use vfmbench::pose::MarkerMap;
 use vfmbench::rng::SeedTree;
+use vfmbench::sim::Camera;
 use vfmbench::sim::Warehouse;
 
 use crate::util::{root, run_in, text};
@@ -140,4 +146,113 @@ fn features_refuses_what_it_cannot_join_or_read_and_writes_nothing() {
     let out = run_in(dir, &["map", root().join("experiments/paper.yaml").to_str().unwrap(), "--out", "map.txt"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("name the map file .yaml, .yml or .csv"));
+}
+
+/// The dataset experiment with `geometry:` beside `dataset:`, two pnp entries.
+const PNP_YAML: &str = "name: real_pnp\nseed: 2023\ndataset: data.csv\ngeometry:\n  corners: corners.csv\n  camera: camera.yaml\n  map: map.yaml\nprotocol:\n  cv_folds: 2\nmodels:\n  - model: pnp\n  - model: pnp\n    name: pnp_level\n    max_tilt_deg: 10\n";
+
+#[test]
+fn pnp_on_a_dataset_with_geometry_predicts_what_the_rendered_observation_mode_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    setup(dir);
+    let out = features(dir, &["--corners", "corners.csv"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    std::fs::write(dir.join("real_pnp.yaml"), PNP_YAML).unwrap();
+    let out = run_in(dir, &["-q", "experiment", "real_pnp.yaml", "--results", "results", "--no-report"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let metrics = std::fs::read_to_string(dir.join("results/real_pnp/metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().filter(|l| l.contains(",pnp,")).count(), 8, "4 targets × 2 pnp entries:\n{metrics}");
+
+    // The same run in the library, and the run of the rendered observation
+    // mode on the same frames: the simulated experiment (its world's map, its
+    // camera) over the same rows, with the detections the rendered observer makes.
+    let real = vfmbench::config::load(&dir.join("real_pnp.yaml")).unwrap();
+    let (data, info) = experiment_dataset(&real, &|| {}).unwrap();
+    let rendered = vfmbench::config::load(&root().join("experiments/paper_rendered.yaml")).unwrap();
+    let Source::Simulate(sim) = &rendered.source else { panic!("simulated") };
+    let seeds = SeedTree::new(rendered.seed);
+    let world = Warehouse::build(&sim.world, &mut seeds.stream("sim/world")).unwrap();
+    // The files give back the simulation's camera and map exactly (shortest
+    // round-trip numbers), so the predictions can be equal, not just close.
+    let scene = data.scene.as_ref().expect("geometry: gives the dataset a scene");
+    assert_eq!(scene.camera, Camera::new(&sim.camera));
+    assert_eq!(scene.map, MarkerMap::from_world(&world).unwrap());
+    let observer = RenderedObserver::new(&world, &sim.camera);
+    let mut obs = Vec::new();
+    for fr in render_frames(&seeds, sim, FRAMES, 1, &|| {}).unwrap() {
+        let dets = observer.observe(&fr.pose, &mut seeds.stream(&format!("render/{}/{}", fr.flight, fr.step)));
+        if !dets.is_empty() {
+            obs.push(dets);
+        }
+    }
+    assert_eq!(data.observations.as_ref(), Some(&obs), "corners.csv holds the rendered observer's detections");
+    let mut sim_data = data.clone();
+    sim_data.scene = None;
+    let mut sim_exp = real.clone();
+    sim_exp.source = rendered.source.clone();
+    sim_exp.geometry = None;
+    let a = vfmbench::eval::run(&real, &data, info.clone(), &|_| {}).unwrap();
+    let b = vfmbench::eval::run(&sim_exp, &sim_data, info, &|_| {}).unwrap();
+    assert_eq!(a.predictions, b.predictions, "pnp predictions (holdout and context) equal the rendered observation mode's");
+    for (ra, rb) in a.record.results.iter().zip(&b.record.results) {
+        assert_eq!((&ra.model, &ra.target, ra.no_fix), (&rb.model, &rb.target, rb.no_fix));
+        assert_eq!(ra.holdout, rb.holdout, "{} {}", ra.model, ra.target);
+        assert_eq!(ra.cv.iter().map(|f| &f.metrics).collect::<Vec<_>>(), rb.cv.iter().map(|f| &f.metrics).collect::<Vec<_>>(), "{} {}", ra.model, ra.target);
+    }
+    // Not vacuous: the rows are estimates, not the fallback constant, and track
+    // the truth (at 320 × 240 the rendered corners are good to a pixel or so:
+    // paper_rendered's pnp x MAE is 0.38 m).
+    let x = a.predictions.by_target.iter().find(|t| t.target == vfmbench::dataset::Target::X).unwrap();
+    let (_, pred) = &x.models[0];
+    let mae = pred.iter().zip(&x.truth).map(|(p, t)| (p - t).abs()).sum::<f64>() / pred.len() as f64;
+    let no_fix = a.record.results.iter().find(|r| r.target == "x" && r.model == "pnp").and_then(|r| r.no_fix).unwrap();
+    assert!(pred.len() >= 10 && no_fix < pred.len() / 2 && mae < 0.5, "x: {} test rows, MAE {mae} m, {no_fix} without a fix", pred.len());
+}
+
+#[test]
+fn geometry_files_that_do_not_fit_are_refused_and_nothing_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    setup(dir);
+    let out = features(dir, &["--corners", "corners.csv"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let corners = std::fs::read_to_string(dir.join("corners.csv")).unwrap();
+    let cam = std::fs::read_to_string(dir.join("camera.yaml")).unwrap();
+    let check = |what: &str, yaml: &str, want: &str| {
+        std::fs::write(dir.join("real_pnp.yaml"), yaml).unwrap();
+        let out = run_in(dir, &["-q", "experiment", "real_pnp.yaml", "--results", "results", "--no-report"]);
+        assert_eq!(out.status.code(), Some(2), "{what}");
+        let err = text(&out.stderr);
+        assert!(err.contains(want), "{what}: want {want:?} in {err}");
+        assert!(!dir.join("results").exists(), "{what}: nothing written");
+    };
+    // Without `geometry:` pnp still needs what is missing, and says so.
+    check(
+        "no geometry",
+        &PNP_YAML.replace("geometry:\n  corners: corners.csv\n  camera: camera.yaml\n  map: map.yaml\n", ""),
+        "add `geometry: {corners: …, camera: …, map: …}`",
+    );
+    // A line for a frame that is no row of the dataset.
+    let first_row = corners.lines().nth(1).unwrap();
+    let (f, rest) = first_row.split_once(',').unwrap();
+    let (_, rest) = rest.split_once(',').unwrap();
+    std::fs::write(dir.join("corners.csv"), format!("{corners}{f},99999,{rest}\n")).unwrap();
+    check("extra row", PNP_YAML, &format!("corners.csv:{}: flight {f}, step 99999 is no row of the dataset", corners.lines().count() + 1));
+    // A dataset row without corners (the first row's lines removed).
+    let key = format!("{f},{},", first_row.split(',').nth(1).unwrap());
+    let without: String = corners.lines().filter(|l| !l.starts_with(&key)).map(|l| format!("{l}\n")).collect();
+    std::fs::write(dir.join("corners.csv"), without).unwrap();
+    check("missing row", PNP_YAML, "no corners for 1 of the dataset's");
+    std::fs::write(dir.join("corners.csv"), &corners).unwrap();
+    // The mount: neither file states it, or both and differently.
+    std::fs::write(dir.join("camera.yaml"), cam.lines().filter(|l| !l.starts_with("mount_pitch_deg")).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    check("no mount", PNP_YAML, "no camera mount stated: set `geometry.mount_pitch_deg`");
+    std::fs::write(dir.join("camera.yaml"), &cam).unwrap();
+    check("two mounts", &PNP_YAML.replace("map: map.yaml\n", "map: map.yaml\n  mount_pitch_deg: -10\n"), "the mount is stated twice and differently");
+    // Stated once, in the experiment, it is used.
+    std::fs::write(dir.join("camera.yaml"), cam.lines().filter(|l| !l.starts_with("mount_pitch_deg")).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    std::fs::write(dir.join("real_pnp.yaml"), PNP_YAML.replace("map: map.yaml\n", "map: map.yaml\n  mount_pitch_deg: 0\n")).unwrap();
+    let out = run_in(dir, &["-q", "experiment", "real_pnp.yaml", "--results", "results", "--no-report"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
 }

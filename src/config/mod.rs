@@ -4,8 +4,8 @@
 //! `config` sits above the stages it composes: it parses the document
 //! (`raw::RawExperiment`, whose sections are the stages' own `Raw…` types),
 //! rewrites parser errors for people (`syntax`), checks the top-level keys
-//! (`name`, `seed`, `description`, `dataset`, `targets`, `yaw_encoding`,
-//! `outputs`) and calls
+//! (`name`, `seed`, `description`, `dataset`, `geometry`, `targets`,
+//! `yaw_encoding`, `outputs`) and calls
 //! each stage's checker for its section:
 //!
 //! | section | owned by (raw type, checked type, defaults, checker) |
@@ -19,7 +19,8 @@
 //! in `check`, at the bottom. No pipeline stage imports `config`.
 //!
 //! Must not: simulate, fit, or write anything. `load` reads the one file it is
-//! given and nothing else (a `dataset:` path is resolved, not opened).
+//! given and nothing else (a `dataset:` path, and the `geometry:` paths, are
+//! resolved, not opened).
 
 pub mod raw;
 mod syntax;
@@ -68,6 +69,25 @@ pub enum Source {
     Dataset(PathBuf),
 }
 
+/// `geometry:` — the files that let `model: pnp` run on a `dataset:`
+/// experiment (paths resolved relative to the experiment file, as `dataset:`).
+/// Read by `generate::source`, not here.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GeometryFiles {
+    /// Each row's undistorted marker corners (`vfmbench features --corners`).
+    pub corners: PathBuf,
+    /// The camera file (`footage::camera`); PnP uses its pinhole intrinsics.
+    pub camera: PathBuf,
+    /// The marker map (`footage::map`, .yaml/.yml or .csv).
+    pub map: PathBuf,
+    /// The camera's mount pitch on the drone (degrees, negative looks down),
+    /// when the experiment states it; else the camera file must.
+    pub mount_pitch_deg: Option<f64>,
+}
+
+/// The keys of `geometry:`, for messages.
+const GEOMETRY_KEYS: &str = "corners, camera, map (paths), mount_pitch_deg (optional)";
+
 /// What a run writes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OutputConfig {
@@ -100,6 +120,9 @@ pub struct Experiment {
     pub description: String,
     pub seed: u64,
     pub source: Source,
+    /// `geometry:` (only with `dataset:`); none when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub geometry: Option<GeometryFiles>,
     pub features: FeatureConfig,
     pub protocol: ProtocolConfig,
     pub targets: Vec<Target>,
@@ -212,12 +235,11 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
             if ds.value.trim().is_empty() {
                 return Err(ck.invalid("dataset", pos_of(ds), "\"\"", "must be the path of a dataset CSV written by `vfmbench simulate`"));
             }
-            let p = PathBuf::from(&ds.value);
-            let resolved = if p.is_absolute() { p } else { ck.file.parent().unwrap_or(Path::new("")).join(p) };
-            Source::Dataset(resolved)
+            Source::Dataset(resolve(&ds.value, ck))
         }
         None => Source::Simulate(Box::new(check_sim(raw.world.as_ref(), raw.flights.as_ref(), raw.camera.as_ref(), ck)?)),
     };
+    let geometry = check_geometry(raw, ck)?;
 
     let n_markers_sim = source_markers(&source);
     let features = check_features(raw.features.as_ref(), n_markers_sim, ck)?;
@@ -230,7 +252,42 @@ fn check(raw: &RawExperiment, ck: &Checker) -> Result<Experiment, ConfigError> {
     let models = check_entries(&raw.models, ck)?;
     let outputs = check_outputs(raw.outputs.as_ref(), ck)?;
 
-    Ok(Experiment { name, description, seed, source, features, protocol, targets, yaw_encoding, models, outputs })
+    Ok(Experiment { name, description, seed, source, geometry, features, protocol, targets, yaw_encoding, models, outputs })
+}
+
+/// `p` relative to the experiment file's folder (unless absolute).
+fn resolve(p: &str, ck: &Checker) -> PathBuf {
+    let p = PathBuf::from(p);
+    if p.is_absolute() {
+        p
+    } else {
+        ck.file.parent().unwrap_or(Path::new("")).join(p)
+    }
+}
+
+fn check_geometry(raw: &RawExperiment, ck: &Checker) -> Result<Option<GeometryFiles>, ConfigError> {
+    let Some(g) = &raw.geometry else { return Ok(None) };
+    if raw.dataset.is_none() {
+        return Err(ck.invalid(
+            "geometry",
+            pos_of(g),
+            "(a section)",
+            "applies to a `dataset:` experiment only (a simulated one has its own camera and marker map); add `dataset:` or remove `geometry`",
+        ));
+    }
+    let path = |key: &str, v: &Option<Sp<String>>| -> Result<PathBuf, ConfigError> {
+        let full = format!("geometry.{key}");
+        match v {
+            None => Err(ck.invalid(&full, pos_of(g), "(missing)", format!("`geometry:` needs {GEOMETRY_KEYS}"))),
+            Some(s) if s.value.trim().is_empty() => Err(ck.invalid(&full, pos_of(s), "\"\"", "must be a file path (relative to the experiment file)")),
+            Some(s) => Ok(resolve(&s.value, ck)),
+        }
+    };
+    let corners = path("corners", &g.value.corners)?;
+    let camera = path("camera", &g.value.camera)?;
+    let map = path("map", &g.value.map)?;
+    let mount_pitch_deg = g.value.mount_pitch_deg.as_ref().map(|v| ck.f64_value("geometry.mount_pitch_deg", v, Interval::closed(-90.0, 90.0))).transpose()?;
+    Ok(Some(GeometryFiles { corners, camera, map, mount_pitch_deg }))
 }
 
 fn source_markers(source: &Source) -> Option<usize> {

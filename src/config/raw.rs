@@ -22,6 +22,7 @@ pub struct RawExperiment {
     pub seed: Option<Sp<i128>>,
     pub description: Option<Sp<String>>,
     pub dataset: Option<Sp<String>>,
+    pub geometry: Option<Sp<RawGeometry>>,
     pub world: Option<Sp<RawWorld>>,
     pub flights: Option<Sp<RawFlights>>,
     pub camera: Option<Sp<RawCamera>>,
@@ -40,6 +41,7 @@ impl RawExperiment {
             && self.seed.is_none()
             && self.description.is_none()
             && self.dataset.is_none()
+            && self.geometry.is_none()
             && self.world.is_none()
             && self.flights.is_none()
             && self.camera.is_none()
@@ -57,4 +59,14 @@ impl RawExperiment {
 pub struct RawOutputs {
     pub dir: Option<Sp<String>>,
     pub predictions: Option<Sp<bool>>,
+}
+
+/// `geometry:` beside `dataset:` — the files `model: pnp` reads on a dataset.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGeometry {
+    pub corners: Option<Sp<String>>,
+    pub camera: Option<Sp<String>>,
+    pub map: Option<Sp<String>>,
+    pub mount_pitch_deg: Option<Sp<f64>>,
 }

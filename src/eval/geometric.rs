@@ -4,7 +4,8 @@
 //! A `model: pnp` entry is not fitted: for every test row (holdout and each
 //! fold) its prediction is `pose::estimate` on that frame's detections (the
 //! dataset's `observations`), with the marker map of the simulated world and
-//! the experiment's camera — the same rows, targets and metrics as the
+//! the experiment's camera — or, for a `dataset:` CSV with `geometry:`, the
+//! camera and map read with its corners (the dataset's `scene`) — the same rows, targets and metrics as the
 //! regressors. A frame the estimator cannot solve (no mapped marker, degenerate
 //! corners) gets the training rows' mean of the target, the constant a
 //! regressor without information would predict, and is counted (`no_fix`).
@@ -31,7 +32,7 @@ use crate::pose::{estimate_level, MarkerMap};
 use crate::rng::SeedTree;
 use crate::sim::{Camera, Warehouse};
 
-/// The marker map and camera of a simulated experiment, with its detections.
+/// The marker map and camera of an experiment, with its detections.
 pub struct Geometry<'d> {
     map: MarkerMap,
     camera: Camera,
@@ -41,7 +42,7 @@ pub struct Geometry<'d> {
 /// Why a geometric entry cannot run on this experiment.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {
-    #[error("it needs each frame's detected marker corners and the marker map, which only a simulated source has; a `dataset:` CSV holds the paper's features only (remove the entry, or simulate)")]
+    #[error("it needs each frame's detected marker corners, the camera and the marker map; a `dataset:` CSV holds the paper's features only: add `geometry: {{corners: …, camera: …, map: …}}` beside `dataset:` (the corners from `vfmbench features --corners`), remove the entry, or simulate")]
     NoObservations,
     #[error("the marker map could not be built from the world: {0}")]
     Map(String),
@@ -49,12 +50,17 @@ pub enum GeometryError {
 
 impl<'d> Geometry<'d> {
     /// The geometry of `exp` over `data`: `Err(NoObservations)` for a dataset
-    /// read from CSV (or one whose observations do not cover every row).
+    /// read from CSV without `geometry:` (or one whose observations do not
+    /// cover every row).
     pub fn new(exp: &Experiment, data: &'d Dataset) -> Result<Geometry<'d>, GeometryError> {
-        let (Some(sim), Some(observations)) = (exp.sim(), data.observations.as_deref()) else { return Err(GeometryError::NoObservations) };
+        let Some(observations) = data.observations.as_deref() else { return Err(GeometryError::NoObservations) };
         if observations.len() != data.len() {
             return Err(GeometryError::NoObservations);
         }
+        if let Some(scene) = &data.scene {
+            return Ok(Geometry { map: scene.map.clone(), camera: scene.camera.clone(), observations });
+        }
+        let Some(sim) = exp.sim() else { return Err(GeometryError::NoObservations) };
         let world = Warehouse::build(&sim.world, &mut SeedTree::new(exp.seed).stream("sim/world")).map_err(GeometryError::Map)?;
         let map = MarkerMap::from_world(&world).map_err(|e| GeometryError::Map(e.to_string()))?;
         Ok(Geometry { map, camera: Camera::new(&sim.camera), observations })

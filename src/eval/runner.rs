@@ -346,6 +346,7 @@ mod tests {
             flight: vec![0; n],
             step: (0..n as u32).collect(),
             observations: None,
+            scene: None,
         };
         let info = DatasetInfo { source: "d.csv".into(), sha256: String::new(), rows: n, features: 4, simulation: None, load_s: 0.0 };
         (d, info)

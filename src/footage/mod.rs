@@ -1,5 +1,6 @@
 //! Real footage in: the files a real setup has — the camera (`camera`), the
-//! marker map (`map`), the ground-truth poses (`poses`) — and the step from
+//! marker map (`map`), the ground-truth poses (`poses`), the corners behind a
+//! dataset's rows (`corners`, for `model: pnp`) — and the step from
 //! one image to the detections a feature row is built from (`observe_image`)
 //! and from those to a dataset in the paper's schema (`assemble`).
 //!
@@ -14,6 +15,7 @@
 //! errors), run the simulation, or print.
 
 pub mod camera;
+pub mod corners;
 pub mod map;
 pub mod poses;
 
@@ -29,6 +31,7 @@ use crate::observe::Detection;
 use crate::pose::MarkerMap;
 
 pub use camera::{CameraError, CameraFile};
+pub use corners::CornersError;
 pub use map::MapFileError;
 pub use poses::{PoseRow, PosesError};
 
@@ -107,7 +110,7 @@ pub fn assemble(frames: &[(PoseRow, Vec<Detection>)], enc: &FeatureEncoder) -> D
         step.push(p.step);
         observations.push(dets.clone());
     }
-    Dataset { feature_names: enc.names(), x: Matrix::from_vec(seen.len(), width, data), targets, flight, step, observations: Some(observations) }
+    Dataset { feature_names: enc.names(), x: Matrix::from_vec(seen.len(), width, data), targets, flight, step, observations: Some(observations), scene: None }
 }
 
 /// Header of the corner file (`corners_csv`).

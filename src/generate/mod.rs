@@ -247,6 +247,7 @@ pub fn simulate(seeds: &SeedTree, sim: &SimConfig, features: &FeatureConfig, on_
         flight: flight_col,
         step: step_col,
         observations: Some(observations),
+        scene: None,
     };
     let stats = SimStats {
         flights: fc.count,

@@ -45,6 +45,14 @@ impl Camera {
     pub fn new(cfg: &CameraConfig) -> Camera {
         let [w, h] = cfg.resolution_px;
         let fx = (w as f64 / 2.0) / (cfg.hfov_deg.to_radians() / 2.0).tan();
+        Camera::with_intrinsics([w, h], [fx, fx], [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0], cfg.mount_pitch_deg)
+    }
+
+    /// A camera of the given size, focal lengths and principal point (pixels,
+    /// as a calibration states them), mounted like the simulated one: at the
+    /// drone's centre, looking along the body's forward axis pitched by
+    /// `mount_pitch_deg` (negative looks down).
+    pub fn with_intrinsics([w, h]: [u32; 2], [fx, fy]: [f64; 2], [cx, cy]: [f64; 2], mount_pitch_deg: f64) -> Camera {
         // Body (x fwd, y left, z up) → optical (x right, y down, z fwd), then the
         // mount pitch about the body's y axis (positive = up, like the drone's pitch).
         let axes = Rot3::from_matrix_unchecked(nalgebra::Matrix3::new(
@@ -52,8 +60,8 @@ impl Camera {
             -1.0, 0.0, 0.0, //
             0.0, -1.0, 0.0,
         ));
-        let mount = Rot3::from_axis_angle(&Vec3::y_axis(), -cfg.mount_pitch_deg.to_radians());
-        Camera { width_px: w, height_px: h, fx, fy: fx, cx: (w as f64 - 1.0) / 2.0, cy: (h as f64 - 1.0) / 2.0, body_to_optical: mount * axes }
+        let mount = Rot3::from_axis_angle(&Vec3::y_axis(), -mount_pitch_deg.to_radians());
+        Camera { width_px: w, height_px: h, fx, fy, cx, cy, body_to_optical: mount * axes }
     }
 
     /// Where the camera is and how it is turned when the drone has `pose`.

@@ -235,7 +235,7 @@ fn published_r2() -> Result<BTreeMap<(String, String), f64>, String> {
 /// Run one setting, reusing the cached dataset when seed, source and features match.
 fn run_setting(st: &Setting, cache: &mut Option<(String, Dataset, DatasetInfo)>) -> Result<RunOutput, String> {
     let exp = &st.experiment;
-    let key = serde_json::to_string(&(exp.seed, &exp.source, &exp.features)).map_err(|e| e.to_string())?;
+    let key = serde_json::to_string(&(exp.seed, &exp.source, &exp.geometry, &exp.features)).map_err(|e| e.to_string())?;
     let (_, data, info) = match cache.take() {
         Some(hit) if hit.0 == key => cache.insert(hit),
         _ => {
