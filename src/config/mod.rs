@@ -270,7 +270,7 @@ fn check_geometry(raw: &RawExperiment, ck: &Checker) -> Result<Option<GeometryFi
     if raw.dataset.is_none() {
         return Err(ck.invalid(
             "geometry",
-            pos_of(g),
+            ck.top_key_pos("geometry"),
             "(a section)",
             "applies to a `dataset:` experiment only (a simulated one has its own camera and marker map); add `dataset:` or remove `geometry`",
         ));
@@ -278,7 +278,7 @@ fn check_geometry(raw: &RawExperiment, ck: &Checker) -> Result<Option<GeometryFi
     let path = |key: &str, v: &Option<Sp<String>>| -> Result<PathBuf, ConfigError> {
         let full = format!("geometry.{key}");
         match v {
-            None => Err(ck.invalid(&full, pos_of(g), "(missing)", format!("`geometry:` needs {GEOMETRY_KEYS}"))),
+            None => Err(ck.invalid(&full, ck.top_key_pos("geometry"), "(missing)", format!("`geometry:` needs {GEOMETRY_KEYS}"))),
             Some(s) if s.value.trim().is_empty() => Err(ck.invalid(&full, pos_of(s), "\"\"", "must be a file path (relative to the experiment file)")),
             Some(s) => Ok(resolve(&s.value, ck)),
         }

@@ -50,6 +50,23 @@ fn the_shipped_experiments_parse() {
 }
 
 #[test]
+fn geometry_paths_resolve_next_to_the_file_and_are_checked() {
+    let e = parse("dataset: d.csv\ngeometry:\n  corners: c/corners.csv\n  camera: /abs/cam.yaml\n  map: map.csv\n", Path::new("/a/b/exp.yaml")).unwrap();
+    let g = e.geometry.expect("geometry:");
+    assert_eq!((g.corners, g.camera, g.map, g.mount_pitch_deg), ("/a/b/c/corners.csv".into(), "/abs/cam.yaml".into(), "/a/b/map.csv".into(), None));
+    assert_eq!(parse_str("dataset: d.csv\n").unwrap().geometry, None);
+    let base = "dataset: d.csv\ngeometry:\n  corners: c.csv\n  camera: cam.yaml\n  map: m.csv\n";
+    assert_eq!(parse_str(&format!("{base}  mount_pitch_deg: -30\n")).unwrap().geometry.unwrap().mount_pitch_deg, Some(-30.0));
+    rejects(&base.replace("c.csv", "\"\""), "geometry.corners", 3, "must be a file path");
+    rejects(&base.replace("  camera: cam.yaml\n", ""), "geometry.camera", 2, "`geometry:` needs corners, camera, map");
+    rejects(&format!("{base}  mount_pitch_deg: .nan\n"), "geometry.mount_pitch_deg", 6, "finite");
+    rejects("world: {}\ngeometry:\n  corners: c.csv\n  camera: cam.yaml\n  map: m.csv\n", "geometry", 2, "applies to a `dataset:` experiment only");
+    // Absent, the record's config echo is what it was before `geometry:` existed.
+    let v = serde_json::to_value(parse_str("dataset: d.csv\n").unwrap()).unwrap();
+    assert!(v.get("geometry").is_none(), "{v}");
+}
+
+#[test]
 fn dataset_source_resolves_next_to_the_file() {
     let e = parse("dataset: data/d.csv\n", Path::new("/a/b/exp.yaml")).unwrap();
     assert_eq!(e.source, Source::Dataset("/a/b/data/d.csv".into()));

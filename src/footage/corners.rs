@@ -92,3 +92,60 @@ pub fn parse(text: &str, path: &Path, flight: &[u32], step: &[u32], map: &Marker
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::Dataset;
+    use crate::sim::geometry::Pt3;
+
+    fn map() -> MarkerMap {
+        let mut m = MarkerMap::new();
+        let c = |y: f64, z: f64| Pt3::new(0.0, y, z);
+        m.insert(3, [c(0.1, 1.1), c(-0.1, 1.1), c(-0.1, 0.9), c(0.1, 0.9)]).unwrap();
+        m.insert(5, [c(1.1, 1.1), c(0.9, 1.1), c(0.9, 0.9), c(1.1, 0.9)]).unwrap();
+        m
+    }
+
+    const LINE: &str = "1,2,3,10,10,20,10,20,20,10,20";
+
+    fn read(body: &str, flight: &[u32], step: &[u32]) -> Result<Vec<Vec<Detection>>, String> {
+        parse(&format!("{CORNERS_HEADER}\n{body}"), Path::new("c.csv"), flight, step, &map()).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn lines_go_to_their_rows_in_file_order() {
+        let body = format!("0,7,5,1,2,3,4,5,6,7,8\n{LINE}\r\n0,7,3,1.5,2,3,4,5,6,7,8.25\n");
+        let got = read(&body, &[0, 1], &[7, 2]).unwrap();
+        assert_eq!(got[0].iter().map(|d| d.id).collect::<Vec<_>>(), [5, 3]);
+        assert_eq!(got[0][1].corners, [[1.5, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.25]]);
+        assert_eq!(got[1], [Detection { id: 3, corners: [[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]] }]);
+        // What `corners_csv` writes reads back.
+        let data = Dataset { observations: Some(got.clone()), ..crate::footage::assemble(&[], &crate::footage::encoder_for(&map(), None).unwrap()) };
+        let data = Dataset { flight: vec![0, 1], step: vec![7, 2], ..data };
+        let text = crate::footage::corners_csv(&data);
+        assert_eq!(parse(&text, Path::new("c.csv"), &[0, 1], &[7, 2], &map()).unwrap(), got);
+    }
+
+    #[test]
+    fn what_does_not_fit_the_rows_or_the_map_is_refused() {
+        let rows = (&[1u32][..], &[2u32][..]);
+        for (body, want) in [
+            ("1,2,4,10,10,20,10,20,20,10,20\n", "c.csv:2: marker 4 is not in the map file"),
+            ("1,3,3,10,10,20,10,20,20,10,20\n", "c.csv:2: flight 1, step 3 is no row of the dataset"),
+            ("1,2,3,10,10,20,10,20,20,10\n", "c.csv:2: expected 11 fields"),
+            ("1,-2,3,10,10,20,10,20,20,10,20\n", "c.csv:2: `step`: \"-2\" is not a non-negative integer"),
+            ("1,2,3,10,10,20,NaN,20,20,10,20\n", "c.csv:2: `tr_v`: \"NaN\" is not a finite number"),
+            ("", "c.csv: no corners for 1 of the dataset's 1 rows (the first: flight 1, step 2)"),
+        ] {
+            let e = read(body, rows.0, rows.1).unwrap_err();
+            assert!(e.contains(want), "{body:?}: want {want:?} in {e}");
+        }
+        let e = read(&format!("{LINE}\n{LINE}\n"), rows.0, rows.1).unwrap_err();
+        assert!(e.contains("c.csv:3: marker 3 appears twice for flight 1, step 2"), "{e}");
+        let e = read(LINE, &[1, 1], &[2, 2]).unwrap_err();
+        assert!(e.contains("dataset rows 0 and 1 (0-based) both have flight 1, step 2"), "{e}");
+        let e = parse("flight,step,id\n", Path::new("c.csv"), rows.0, rows.1, &map()).unwrap_err().to_string();
+        assert!(e.contains("the header must be `flight,step,id,tl_u"), "{e}");
+    }
+}
