@@ -66,7 +66,8 @@ pub struct FeaturesArgs {
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
     /// Also write each row's undistorted marker corners (flight, step, id,
-    /// four corners) — what a geometric estimator needs besides the features.
+    /// four corners) — what a geometric estimator needs besides the features
+    /// (an experiment's `geometry.corners`, for `model: pnp`).
     #[arg(long, value_name = "FILE")]
     corners: Option<PathBuf>,
     /// Sub-pixel corner refinement (edge lines), as `camera.corner_refinement:

@@ -59,7 +59,8 @@ pub struct Predictions {
     /// Dataset row index of each test row, in split order.
     pub rows: Vec<usize>,
     pub by_target: Vec<TargetPredictions>,
-    /// Per test row, for simulated sources: markers in view, and the distance
+    /// Per test row, for sources with observations (simulated, or a CSV with
+    /// `geometry:`): markers in view, and the distance
     /// (m) from the true position to the nearest one's centre (`geometric`).
     pub context: Option<(Vec<usize>, Vec<f64>)>,
 }
