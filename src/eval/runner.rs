@@ -59,7 +59,8 @@ pub struct Predictions {
     /// Dataset row index of each test row, in split order.
     pub rows: Vec<usize>,
     pub by_target: Vec<TargetPredictions>,
-    /// Per test row, for simulated sources: markers in view, and the distance
+    /// Per test row, for sources with observations (simulated, or a CSV with
+    /// `geometry:`): markers in view, and the distance
     /// (m) from the true position to the nearest one's centre (`geometric`).
     pub context: Option<(Vec<usize>, Vec<f64>)>,
 }
@@ -347,6 +348,7 @@ mod tests {
             flight: vec![0; n],
             step: (0..n as u32).collect(),
             observations: None,
+            scene: None,
         };
         let info = DatasetInfo { source: "d.csv".into(), sha256: String::new(), rows: n, features: 4, simulation: None, load_s: 0.0 };
         (d, info)
