@@ -33,7 +33,7 @@ fn bench(c: &mut Criterion) {
     let RackOutcome::Counted(rc) = count_rack(frame, *rack, &geom, &params, false) else { panic!("rack 22 is found at the defaults") };
     let gray = to_gray(frame);
     let corners = rc.marker_corners;
-    let h: Homography = rc.homography.clone();
+    let h: Homography = rc.homography;
     let detector = Detector::new(DetectorParams::refined());
 
     let mut g = c.benchmark_group("count_4000x3000");

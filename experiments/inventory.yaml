@@ -15,3 +15,10 @@ count:
   camera:
     resolution_px: [4000, 3000]
     hfov_deg: 90.0
+  # The report's plots of label read rate and blob-count accuracy against
+  # resolution and stand-off: these racks surveyed again at every pair
+  # (`racks: []` turns it off).
+  grid:
+    racks: [5, 22]
+    resolutions_px: [[1600, 1200], [2400, 1800], [3200, 2400], [4000, 3000]]
+    standoffs_m: [1.5, 1.75]

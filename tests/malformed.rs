@@ -20,7 +20,9 @@ fn every_malformed_experiment_is_refused_cleanly() {
             std::fs::copy(&p, tmp.path().join(p.file_name().unwrap())).unwrap();
         }
         let name = f.file_name().unwrap().to_str().unwrap();
-        let out = run_in(tmp.path(), &["-q", "experiment", name]);
+        // An inventory file (a `count:` section) is refused by `count`, an experiment by `experiment`.
+        let cmd = if src.lines().any(|l| l.starts_with("count:")) { "count" } else { "experiment" };
+        let out = run_in(tmp.path(), &["-q", cmd, name]);
         let err = text(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: exit code; stderr: {err}");
         assert!(err.starts_with("error: "), "{name}: {err}");

@@ -2,7 +2,8 @@
 //! counting camera (`count::survey`), count each with both counters, score them
 //! against the world's ground truth (`count::score`) and write
 //! `results/<name>/` atomically: counts.csv, labels.csv, frames/, figure6/,
-//! run.json and report.md (schema: notes/README-count.md).
+//! run.json and report.md, and the resolution × stand-off grid (`count::grid`):
+//! grid.csv and plots/{read_rate,blob_accuracy}.svg (schema: notes/README-count.md).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -12,10 +13,12 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 
 use crate::config::inventory;
+use crate::count::grid::{run_grid, GridPoint};
 use crate::count::score::{label_rows, rack_rows, summarise, summarise_labels, CompartmentRow, LabelRow};
 use crate::count::survey::{build_world, survey};
 use crate::count::RackOutcome;
 use crate::io::write_dir_atomic;
+use crate::report::count_plots::{rate_plot, RateSeries};
 
 use super::shared::{bar, resolve_experiment};
 
@@ -52,6 +55,27 @@ fn csv_bytes<T: serde::Serialize>(rows: &[T], header: &[&str]) -> Result<Vec<u8>
 }
 
 const COUNT_HEADER: [&str; 8] = ["rack", "bay", "level", "true_boxes", "seen", "blob_count", "label_count", "fused_count"];
+const GRID_HEADER: [&str; 14] = [
+    "width_px",
+    "height_px",
+    "megapixels",
+    "standoff_m",
+    "racks",
+    "racks_found",
+    "labels_in_view",
+    "labels_read",
+    "read_rate_pct",
+    "wrong_reads",
+    "compartments_seen",
+    "blob_exact",
+    "blob_exact_pct",
+    "label_exact_pct",
+];
+type Pick = fn(&GridPoint) -> f64;
+const GRID_PLOTS: [(&str, &str, &str, Pick); 2] = [
+    ("read_rate", "Label read rate", "labels read right / in view (%)", |p| p.read_rate_pct),
+    ("blob_accuracy", "Blob counter: compartments exact", "exact compartments / seen (%)", |p| p.blob_exact_pct),
+];
 const LABEL_HEADER: [&str; 8] = ["frame", "rack", "text", "true_text", "x_min", "y_min", "x_max", "y_max"];
 
 pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
@@ -67,10 +91,15 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     }
     let world = build_world(inv.seed, &inv.world).context("building the world")?;
     let t0 = Instant::now();
-    let pb = bar(racks.len() as u64, quiet, "count");
+    let g = &inv.count.grid;
+    let grid_frames = if g.racks.is_empty() { 0 } else { g.racks.len() * g.resolutions_px.len() * g.standoffs_m.len() };
+    let pb = bar((racks.len() + grid_frames) as u64, quiet, "count");
     let frames = survey(&world, &inv.world, &inv.count, &racks, Some(a.figure6), &|| pb.inc(1));
-    pb.finish_and_clear();
     let secs = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let grid = run_grid(&world, &inv.world, &inv.count, &|| pb.inc(1));
+    pb.finish_and_clear();
+    let grid_secs = t1.elapsed().as_secs_f64();
 
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut counts: Vec<CompartmentRow> = Vec::new();
@@ -100,6 +129,22 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     let lsum = summarise_labels(&labels, &in_view);
     files.push(("counts.csv".into(), csv_bytes(&counts, &COUNT_HEADER)?));
     files.push(("labels.csv".into(), csv_bytes(&labels, &LABEL_HEADER)?));
+    if !grid.is_empty() {
+        files.push(("grid.csv".into(), csv_bytes(&grid, &GRID_HEADER)?));
+        for (stem, title, y_desc, pick) in GRID_PLOTS {
+            let series: Vec<RateSeries> = g
+                .standoffs_m
+                .iter()
+                .map(|&d| RateSeries {
+                    name: format!("{d} m stand-off"),
+                    points: grid.iter().filter(|p| p.standoff_m == d).map(|p| (p.megapixels, pick(p))).collect(),
+                })
+                .collect();
+            let title = format!("{title}, racks {:?}", g.racks);
+            let fig = rate_plot(&title, y_desc, &series).map_err(|e| anyhow!("{stem}: {e}"))?;
+            files.push((format!("plots/{stem}.svg"), fig.svg.into_bytes()));
+        }
+    }
     let run = serde_json::json!({
         "inventory": inv,
         "racks": racks,
@@ -107,12 +152,13 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
         "counters": summary,
         "labels": lsum,
         "survey_seconds": secs,
+        "grid_seconds": grid_secs,
     });
     files.push(("run.json".into(), (serde_json::to_string_pretty(&run)? + "\n").into_bytes()));
     let file_name = path.file_name().map_or_else(|| a.file.clone(), |f| f.to_string_lossy().into_owned());
     let racks_arg = a.racks.as_ref().map_or(String::new(), |r| format!(" --racks {}", r.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")));
     let command = format!("vfmbench count {file_name} --figure6 {}{racks_arg}", a.figure6);
-    files.push(("report.md".into(), report(&inv, &command, &counts, &summary, &lsum, &not_found, a.figure6, secs).into_bytes()));
+    files.push(("report.md".into(), report(&inv, &command, &counts, &summary, &lsum, &not_found, a.figure6, secs, &grid).into_bytes()));
     let dir = a.results.join(&inv.name);
     write_dir_atomic(&dir, &files).with_context(|| format!("writing {}", dir.display()))?;
     say!("{}: {} racks, labels read {}/{} ({} wrong)", dir.display(), frames.len(), lsum.read_right, lsum.in_view, lsum.wrong_reads);
@@ -132,6 +178,7 @@ fn report(
     not_found: &[usize],
     fig: usize,
     secs: f64,
+    grid: &[GridPoint],
 ) -> String {
     let mut s = String::new();
     let c = &inv.count;
@@ -173,6 +220,32 @@ fn report(
     let _ = writeln!(s, "\n## Figure 6 counterpart (rack {fig})\n");
     for (k, stem) in ["a_marker", "b_mask", "c_masked", "d_gray", "e_threshold", "f_blur", "g_close", "h_blobs"].iter().enumerate() {
         let _ = writeln!(s, "{}. ![{stem}](figure6/{stem}.png)", (b'a' + k as u8) as char);
+    }
+    if !grid.is_empty() {
+        let g = &c.grid;
+        let _ = writeln!(
+            s,
+            "\n## Read rate and blob-count accuracy against resolution and stand-off\n\nRacks {:?}, each grid point a survey of them as above with that resolution and stand-off ([grid.csv](grid.csv)).\n\n![label read rate](plots/read_rate.svg)\n\n![blob-count accuracy](plots/blob_accuracy.svg)\n\n| resolution | MP | stand-off (m) | racks found | labels read / in view | wrong | label counter exact % | blob counter exact % |\n|---|---|---|---|---|---|---|---|",
+            g.racks
+        );
+        let pct = |v: f64| if v.is_finite() { format!("{v:.1}") } else { "–".into() };
+        for p in grid {
+            let _ = writeln!(
+                s,
+                "| {} × {} | {:.2} | {} | {}/{} | {}/{} | {} | {} | {} |",
+                p.width_px,
+                p.height_px,
+                p.megapixels,
+                p.standoff_m,
+                p.racks_found,
+                p.racks,
+                p.labels_read,
+                p.labels_in_view,
+                p.wrong_reads,
+                pct(p.label_exact_pct),
+                pct(p.blob_exact_pct)
+            );
+        }
     }
     let _ = writeln!(s, "\nSurvey time: {secs:.1} s (render + both counters, all racks).");
     s

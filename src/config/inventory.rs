@@ -108,6 +108,21 @@ mod tests {
         rejects("world:\n  label_size_m: [0.05, 0.0]\n", "world.label_size_m[1]", "(0, 0.1]");
         rejects("world:\n  label_size_m: [0.2, 0.025]\n", "world.label_size_m[0]", "(0, 0.1]");
         rejects("count:\n  fov: 3\n", "fov", "");
+        rejects("count:\n  grid:\n    racks: [27]\n", "count.grid.racks[0]", "rack id in 0–26");
+        rejects("count:\n  grid:\n    racks: [1.5]\n", "count.grid.racks[0]", "rack id");
+        rejects("count:\n  grid:\n    racks: [0, 1, 2, 3, 4, 5, 6, 7, 8]\n", "count.grid.racks", "0 to 8 entries");
+        rejects("count:\n  grid:\n    resolutions_px: []\n", "count.grid.resolutions_px", "1 to 8 entries");
+        rejects("count:\n  grid:\n    resolutions_px: [[640, 480], [640]]\n", "count.grid.resolutions_px[1]", "[width, height]");
+        rejects("count:\n  grid:\n    resolutions_px: [[640.5, 480]]\n", "count.grid.resolutions_px[0]", "whole numbers");
+        rejects("count:\n  grid:\n    resolutions_px: [[8, 480]]\n", "count.grid.resolutions_px[0]", "[16, 16384]");
+        rejects("count:\n  grid:\n    standoffs_m: []\n", "count.grid.standoffs_m", "1 to 8 entries");
+        rejects("count:\n  grid:\n    standoffs_m: [1.5, .nan]\n", "count.grid.standoffs_m[1]", "finite");
+        rejects("count:\n  grid:\n    standoffs_m: [0.1]\n", "count.grid.standoffs_m[0]", "(0.1, 20]");
+        rejects("count:\n  grid:\n    racks: [0, 1, 2, 3, 4, 5, 6, 7]\n    standoffs_m: [1.5, 1.6, 1.7]\n", "count.grid", "at most 64 frames");
+        rejects("count:\n  grid:\n    step: 3\n", "step", "");
+        let off = parse("name: inv\ncount:\n  grid:\n    racks: []\n", Path::new("inv.yaml")).unwrap();
+        assert!(off.count.grid.racks.is_empty(), "an empty rack list turns the grid off");
+        assert_eq!(off.count.grid.resolutions_px, CountConfig::default().grid.resolutions_px);
         rejects("name: \"a b\"\n", "name", "");
         rejects("seed: -1\n", "seed", "2^64 - 1");
     }

@@ -16,6 +16,7 @@
 //! numbers.
 
 pub mod blobs;
+pub mod grid;
 pub mod homography;
 pub mod labels;
 pub mod score;
@@ -145,7 +146,8 @@ pub const SMALLEST_BOX_FRONT_M2: f64 = 0.10 * 0.15;
 pub struct CompartmentCount {
     pub bay: usize,
     pub level: usize,
-    /// Whether the whole compartment is inside the frame (else its counts are not given).
+    /// Whether the whole compartment is inside the frame and (in a survey) not
+    /// hidden by another rack (`survey::hide_occluded`); else its counts are not given.
     pub seen: bool,
     pub blobs: usize,
     pub labels: usize,
@@ -306,6 +308,35 @@ mod tests {
         assert!(matches!(count_rack(&f.image, 3, &RackGeometry::from_world(&wc), &CountParams::default(), false), RackOutcome::NotFound));
         let blank = RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
         assert!(matches!(count_rack(&blank, 22, &RackGeometry::from_world(&wc), &CountParams::default(), false), RackOutcome::NotFound));
+    }
+
+    #[test]
+    fn a_compartment_another_rack_hides_is_not_seen() {
+        use crate::sim::geometry::Pt3;
+        let wc = WorldConfig::default();
+        let world = build_world(2023, &wc).unwrap();
+        let geom = RackGeometry::from_world(&wc);
+        let all_seen = || -> Vec<CompartmentCount> {
+            (0..geom.bays).flat_map(|bay| (0..geom.levels).map(move |level| CompartmentCount { bay, level, seen: true, blobs: 2, labels: 3 })).collect()
+        };
+        let cfg = CountConfig::default();
+        let cam = crate::sim::Camera::new(&survey::counting_camera(&cfg));
+        // From rack 22's survey pose nothing is in the way.
+        let eye = cam.pose(&survey::survey_pose(&world, 22, &cfg, 0.0)).center;
+        let mut c = all_seen();
+        survey::hide_occluded(&world, 22, &eye, &geom, &mut c);
+        assert!(c.iter().all(|c| c.seen && c.blobs == 2 && c.labels == 3), "{c:?}");
+        // An eye behind rack 10, on the line through its centre to the centre of
+        // rack 22's compartment (0, 0): rack 10 hides that compartment.
+        let r = &world.racks[22];
+        let [x0, y0, x1, y1] = geom.compartment(0, 0);
+        let p = r.face_base() + r.right() * ((x0 + x1) / 2.0 - geom.width_m / 2.0) + crate::sim::geometry::Vec3::z() * ((y0 + y1) / 2.0);
+        let q = world.racks[10].volume().center;
+        let eye = Pt3::from(q.coords + (q - p).normalize() * 3.0);
+        let mut c = all_seen();
+        survey::hide_occluded(&world, 22, &eye, &geom, &mut c);
+        let c00 = &c[0];
+        assert!(!c00.seen && c00.blobs == 0 && c00.labels == 0, "{c00:?}");
     }
 
     #[test]

@@ -26,6 +26,39 @@ pub mod defaults {
     pub const RESOLUTION_PX: [u32; 2] = [4000, 3000];
     /// See `RESOLUTION_PX`.
     pub const HFOV_DEG: f64 = 90.0;
+    /// The resolution × stand-off grid of the report's plots (`count.grid`): two
+    /// racks (a wall rack and an island rack, 12 boxes' compartments), four
+    /// resolutions across the label-reading threshold (≈ 7.7 MP at 1.5 m) up to
+    /// the default, and two stand-offs inside the 1.75 m aisles. 16 frames keep
+    /// the whole default `count` run near 2 min (dev profile, 2 cores).
+    pub const GRID_RACKS: [usize; 2] = [5, 22];
+    pub const GRID_RESOLUTIONS_PX: [[u32; 2]; 4] = [[1600, 1200], [2400, 1800], [3200, 2400], [4000, 3000]];
+    pub const GRID_STANDOFFS_M: [f64; 2] = [1.5, 1.75];
+}
+
+/// Most entries in each `count.grid` list.
+pub const MAX_GRID_LIST: usize = 8;
+/// Most frames the grid may take (racks × resolutions × stand-offs): 64 (a
+/// 12 MP frame is ≈ 2.5 s of counting on one core).
+pub const MAX_GRID_FRAMES: usize = 64;
+
+/// The grid of (resolution, stand-off) settings the report plots label read
+/// rate and blob-count accuracy against. No racks: no grid.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CountGrid {
+    pub racks: Vec<usize>,
+    pub resolutions_px: Vec<[u32; 2]>,
+    pub standoffs_m: Vec<f64>,
+}
+
+impl Default for CountGrid {
+    fn default() -> Self {
+        CountGrid {
+            racks: defaults::GRID_RACKS.to_vec(),
+            resolutions_px: defaults::GRID_RESOLUTIONS_PX.to_vec(),
+            standoffs_m: defaults::GRID_STANDOFFS_M.to_vec(),
+        }
+    }
 }
 
 /// How the counter surveys the warehouse.
@@ -36,6 +69,7 @@ pub struct CountConfig {
     pub standoff_m: f64,
     pub height_m: f64,
     pub camera: CountCamera,
+    pub grid: CountGrid,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -52,6 +86,7 @@ impl Default for CountConfig {
             standoff_m: d::STANDOFF_M,
             height_m: d::HEIGHT_M,
             camera: CountCamera { resolution_px: d::RESOLUTION_PX, hfov_deg: d::HFOV_DEG },
+            grid: CountGrid::default(),
         }
     }
 }
@@ -63,6 +98,15 @@ pub struct RawCount {
     pub standoff_m: Option<Sp<f64>>,
     pub height_m: Option<Sp<f64>>,
     pub camera: Option<RawCountCamera>,
+    pub grid: Option<RawCountGrid>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCountGrid {
+    pub racks: Option<Sp<Vec<f64>>>,
+    pub resolutions_px: Option<Sp<Vec<Vec<f64>>>>,
+    pub standoffs_m: Option<Sp<Vec<f64>>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -96,5 +140,87 @@ pub fn check_count(raw: Option<&RawCount>, ck: &Checker) -> Result<CountConfig, 
         }
     }
     let hfov_deg = ck.f64_in("count.camera.hfov_deg", cam.map_or(&None, |c| &c.hfov_deg), d::HFOV_DEG, Interval::new(Bound::Excl(1.0), Bound::Excl(170.0)))?;
-    Ok(CountConfig { mode, standoff_m, height_m, camera: CountCamera { resolution_px: [res[0] as u32, res[1] as u32], hfov_deg } })
+    let grid = check_grid(r.grid.as_ref(), ck)?;
+    Ok(CountConfig { mode, standoff_m, height_m, camera: CountCamera { resolution_px: [res[0] as u32, res[1] as u32], hfov_deg }, grid })
+}
+
+fn check_grid(raw: Option<&RawCountGrid>, ck: &Checker) -> Result<CountGrid, ConfigError> {
+    let d = CountGrid::default();
+    let Some(g) = raw else { return Ok(d) };
+    let list_len = |key: &str, s: &Sp<Vec<f64>>, len: usize, min: usize| {
+        if len < min || len > MAX_GRID_LIST {
+            return Err(ck.invalid(key, crate::check::pos_of(s), format!("{} entries", len), format!("must list {min} to {MAX_GRID_LIST} entries")));
+        }
+        Ok(())
+    };
+    let racks = match &g.racks {
+        None => d.racks,
+        Some(s) => {
+            list_len("count.grid.racks", s, s.value.len(), 0)?;
+            let n = crate::sim::world::PAPER_RACKS;
+            let mut out = Vec::new();
+            for (i, &x) in s.value.iter().enumerate() {
+                if !(x.is_finite() && x.fract() == 0.0 && x >= 0.0 && x < n as f64) {
+                    return Err(ck.invalid(
+                        &format!("count.grid.racks[{i}]"),
+                        crate::check::pos_of(s),
+                        format!("{:?}", s.value),
+                        format!("each must be a rack id in 0–{}", n - 1),
+                    ));
+                }
+                out.push(x as usize);
+            }
+            out
+        }
+    };
+    let resolutions_px = match &g.resolutions_px {
+        None => d.resolutions_px,
+        Some(s) => {
+            let key = "count.grid.resolutions_px";
+            let p = crate::check::pos_of(s);
+            if s.value.is_empty() || s.value.len() > MAX_GRID_LIST {
+                return Err(ck.invalid(key, p, format!("{} entries", s.value.len()), format!("must list 1 to {MAX_GRID_LIST} entries")));
+            }
+            let mut out = Vec::new();
+            for (i, r) in s.value.iter().enumerate() {
+                let ok = r.len() == 2 && r.iter().all(|&v| v.is_finite() && v.fract() == 0.0 && (16.0..=MAX_SIDE_PX).contains(&v));
+                if !ok {
+                    return Err(ck.invalid(
+                        &format!("{key}[{i}]"),
+                        p,
+                        format!("{r:?}"),
+                        format!("each must be [width, height], whole numbers of pixels in [16, {MAX_SIDE_PX}]"),
+                    ));
+                }
+                out.push([r[0] as u32, r[1] as u32]);
+            }
+            out
+        }
+    };
+    let standoffs_m = match &g.standoffs_m {
+        None => d.standoffs_m,
+        Some(s) => {
+            let key = "count.grid.standoffs_m";
+            list_len(key, s, s.value.len(), 1)?;
+            let range = Interval::new(Bound::Excl(0.1), Bound::Incl(20.0));
+            for (i, &x) in s.value.iter().enumerate() {
+                if !x.is_finite() || !range.contains(x) {
+                    let what = if x.is_finite() { "each value a number" } else { "each value a finite number" };
+                    return Err(ck.invalid(&format!("{key}[{i}]"), crate::check::pos_of(s), format!("{:?}", s.value), range.describe(what)));
+                }
+            }
+            s.value.clone()
+        }
+    };
+    let frames = racks.len().saturating_mul(resolutions_px.len()).saturating_mul(standoffs_m.len());
+    if frames > MAX_GRID_FRAMES {
+        let p = g.racks.as_ref().map_or(crate::check::Pos::UNKNOWN, crate::check::pos_of);
+        return Err(ck.invalid(
+            "count.grid",
+            p,
+            format!("{frames} frames"),
+            format!("racks × resolutions_px × standoffs_m must be at most {MAX_GRID_FRAMES} frames"),
+        ));
+    }
+    Ok(CountGrid { racks, resolutions_px, standoffs_m })
 }

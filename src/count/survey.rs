@@ -3,7 +3,9 @@
 //! takes one frame, and both counters count it. Then, and only then, the result
 //! is scored against the world's ground truth (`score`).
 //!
-//! Owns: the survey poses, rendering the frames (through `observe::render`), and
+//! Owns: the survey poses, rendering the frames (through `observe::render`),
+//! marking the compartments another rack hides from the camera "not seen"
+//! (`hide_occluded`: the rack layout, not the boxes), and
 //! collecting what the counter reported with the truth needed to score it
 //! (true counts, and the labels in view with their projected corners).
 //! Must not: pass ground truth to `count_rack`, write files (the CLI does), or
@@ -13,13 +15,13 @@ use rayon::prelude::*;
 
 use crate::observe::render::{RenderOptions, Renderer};
 use crate::rng::SeedTree;
-use crate::sim::geometry::{Pose, Pt3};
+use crate::sim::geometry::{Pose, Pt3, Vec3};
 use crate::sim::settings::{CameraConfig, WorldConfig};
 use crate::sim::{Camera, SimError, Warehouse};
 
 use super::score::TrueLabel;
 use super::settings::CountConfig;
-use super::{count_rack, CountParams, RackGeometry, RackOutcome};
+use super::{count_rack, CompartmentCount, CountParams, RackGeometry, RackOutcome};
 
 /// One rack's survey frame, what the counter made of it, and the truth to score it.
 pub struct SurveyFrame {
@@ -88,7 +90,10 @@ pub fn survey(
                 }
                 // No sensor noise is configured, so the stream is never drawn from.
                 let (image, _) = renderer.render_rgb(&pose, &mut SeedTree::new(0).stream("count/unused"));
-                let outcome = count_rack(&image, rack, &geom, &params, panels_for == Some(rack));
+                let mut outcome = count_rack(&image, rack, &geom, &params, panels_for == Some(rack));
+                if let RackOutcome::Counted(rc) = &mut outcome {
+                    hide_occluded(world, rack, &camera.pose(&pose).center, &geom, &mut rc.compartments);
+                }
                 let found = matches!(outcome, RackOutcome::Counted(_));
                 if shot.is_none() || found {
                     shot = Some((pose, image, outcome));
@@ -116,6 +121,31 @@ pub fn survey(
             }
         })
         .collect()
+}
+
+/// Compartments of `rack` that another rack hides, wholly or in part, from the
+/// eye at `eye` become "not seen" (their counts 0, reported as unknown): a
+/// compartment whose centre or one of its corners (inset 2 cm, so the segment
+/// does not graze the compartment's own edges) is behind another rack's volume
+/// (the test of `Warehouse::occluded`, with this rack's own volume left out, as
+/// the segment ends on it). This is the
+/// rack layout (the map the drone flies with), not the boxes: no ground truth.
+pub fn hide_occluded(world: &Warehouse, rack: usize, eye: &Pt3, geom: &RackGeometry, compartments: &mut [CompartmentCount]) {
+    let Some(r) = world.racks.get(rack) else { return };
+    let (base, right) = (r.face_base(), r.right());
+    let on_face = |x: f64, y: f64| Pt3::new(base.x, base.y, 0.0) + right * (x - geom.width_m / 2.0) + Vec3::z() * y;
+    const INSET_M: f64 = 0.02;
+    for c in compartments.iter_mut().filter(|c| c.seen) {
+        let [x0, y0, x1, y1] = geom.compartment(c.bay, c.level);
+        let (x0, y0, x1, y1) = (x0 + INSET_M, y0 + INSET_M, x1 - INSET_M, y1 - INSET_M);
+        let pts = [on_face((x0 + x1) / 2.0, (y0 + y1) / 2.0), on_face(x0, y0), on_face(x1, y0), on_face(x1, y1), on_face(x0, y1)];
+        let hidden = pts.iter().any(|p| world.volumes.iter().enumerate().any(|(i, v)| i != rack && v.hits_segment(eye, p, 1.0 - 1e-6)));
+        if hidden {
+            c.seen = false;
+            c.blobs = 0;
+            c.labels = 0;
+        }
+    }
 }
 
 struct InView {

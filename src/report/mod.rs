@@ -9,6 +9,7 @@
 
 pub mod build;
 pub mod compare;
+pub mod count_plots;
 pub mod files;
 pub mod markdown;
 pub mod paper;
