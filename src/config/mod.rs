@@ -313,6 +313,7 @@ fn check_tracking_fits(
         ));
     }
     Ok(t)
+}
 
 /// `p` relative to the experiment file's folder (unless absolute).
 fn resolve(p: &str, ck: &Checker) -> PathBuf {
