@@ -3,7 +3,7 @@
 //! against the world's ground truth (`count::score`) and write
 //! `results/<name>/` atomically: counts.csv, labels.csv, frames/, figure6/,
 //! run.json and report.md, and the resolution × stand-off grid (`count::grid`):
-//! grid.csv and plots/{read_rate,blob_accuracy}.svg (schema: notes/README-count.md).
+//! grid.csv and plots/{read_rate,blob_accuracy}.svg (schema: README.md, "The product counter").
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -183,7 +183,7 @@ fn report(
     let mut s = String::new();
     let c = &inv.count;
     let _ = writeln!(s, "# Product counter: {}\n", inv.name);
-    let _ = writeln!(s, "Made by `{command}`. The positioning camera of the experiments (320 × 240) gives a label module 0.2 px and reads no label; see notes/README-count.md for the camera the counter needs.\n");
+    let _ = writeln!(s, "Made by `{command}`. The positioning camera of the experiments (320 × 240) gives a label module 0.2 px and reads no label; see the README's section \"The product counter\" for the camera the counter needs.\n");
     let _ = writeln!(
         s,
         "Survey: one frame per rack, {} m from its face, {} m up; counting camera {} × {} px, {}° horizontal field of view; labels {} × {} mm Data Matrix.\n",

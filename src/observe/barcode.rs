@@ -9,7 +9,7 @@
 //! state between images.
 //!
 //! Why Data Matrix: measured with the renderer's sampling (see the ignored test
-//! `symbology_scan` and notes/README-count.md), Data Matrix and QR read down to
+//! `symbology_scan` and README.md, "The product counter"), Data Matrix and QR read down to
 //! the same pixels per module, and a 6-digit id fits a 10 × 10 Data Matrix but
 //! needs a 21 × 21 QR code or a ~90-module-wide Code 128: on a label of a given
 //! size Data Matrix gets the largest modules, so it needs the smallest camera.
