@@ -62,6 +62,15 @@ pub(super) fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicI
     image::DynamicImage::from_decoder(decoder).map_err(|e| unreadable(&e))
 }
 
+/// [`open_image`], as the 8-bit grey image the detectors read (OpenCV's
+/// weights for colour; a grey file as it is).
+pub(super) fn open_gray(path: &Path, max_pixels: u64) -> Result<image::GrayImage, String> {
+    Ok(match open_image(path, max_pixels)? {
+        image::DynamicImage::ImageLuma8(g) => g,
+        other => to_gray(&other.to_rgb8()),
+    })
+}
+
 pub fn run(a: Args) -> Result<ExitCode> {
     let Args { images, json, refine, max_pixels, timing } = a;
     if max_pixels == 0 {
@@ -71,17 +80,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let mut failed = 0usize;
     for path in &images {
         let t0 = std::time::Instant::now();
-        let img = match open_image(path, max_pixels) {
-            Ok(i) => i,
+        let gray = match open_gray(path, max_pixels) {
+            Ok(g) => g,
             Err(e) => {
                 warn!("error: {e}");
                 failed += 1;
                 continue;
             }
-        };
-        let gray = match img {
-            image::DynamicImage::ImageLuma8(g) => g,
-            other => to_gray(&other.to_rgb8()),
         };
         let t1 = std::time::Instant::now();
         let dets = detector.detect(&gray);

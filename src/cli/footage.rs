@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use crate::footage::map::MapFormat;
 use crate::footage::{self, CameraFile, PoseRow};
 use crate::io::write_atomic;
-use crate::observe::aruco::{to_gray, CornerRefinement, Detector, DetectorParams};
+use crate::observe::aruco::{CornerRefinement, Detector, DetectorParams};
 use crate::pose::MarkerMap;
 use crate::rng::SeedTree;
 use crate::sim::{Camera, Warehouse};
@@ -182,13 +182,8 @@ pub fn features(a: FeaturesArgs, quiet: bool) -> Result<ExitCode> {
             if failed.load(Ordering::Relaxed) > 0 {
                 return Err(String::new());
             }
-            let r = super::detect::open_image(path, a.max_pixels).and_then(|img| {
-                let gray = match img {
-                    image::DynamicImage::ImageLuma8(g) => g,
-                    other => to_gray(&other.to_rgb8()),
-                };
-                footage::observe_image(&gray, &detector, &camera, &map).map_err(|e| format!("{}: {e}", path.display()))
-            });
+            let r = super::detect::open_gray(path, a.max_pixels)
+                .and_then(|gray| footage::observe_image(&gray, &detector, &camera, &map).map_err(|e| format!("{}: {e}", path.display())));
             if r.is_err() {
                 failed.fetch_add(1, Ordering::Relaxed);
             }

@@ -9,10 +9,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Result};
 
-use crate::observe::aruco::to_gray;
 use crate::observe::barcode::read_codes;
 
-use super::detect::{open_image, DEFAULT_MAX_PIXELS};
+use super::detect::{open_gray, DEFAULT_MAX_PIXELS};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -35,17 +34,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     let mut failed = 0usize;
     for path in &images {
-        let img = match open_image(path, max_pixels) {
-            Ok(i) => i,
+        let gray = match open_gray(path, max_pixels) {
+            Ok(g) => g,
             Err(e) => {
                 warn!("error: {e}");
                 failed += 1;
                 continue;
             }
-        };
-        let gray = match img {
-            image::DynamicImage::ImageLuma8(g) => g,
-            other => to_gray(&other.to_rgb8()),
         };
         let codes = read_codes(&gray, None);
         if json {
