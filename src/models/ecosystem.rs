@@ -89,6 +89,18 @@ fn array(x: &Matrix) -> Result<Array2<f64>, ModelError> {
 /// an error naming the row (the trait's row paths cannot fail).
 const REFUSED: f64 = f64::NAN;
 
+/// One row through a smartcore model's `predict` (which takes a matrix); NaN
+/// where the crate refuses.
+fn smart_row(row: &[f64], predict: impl Fn(&DenseMatrix<f64>) -> Option<Vec<f64>>) -> f64 {
+    dense_row(row).ok().and_then(|m| predict(&m)).and_then(|v| v.first().copied()).unwrap_or(REFUSED)
+}
+
+/// A whole matrix through a smartcore model's `predict`; every row NaN where the
+/// crate refuses.
+fn smart_batch(x: &Matrix, predict: impl Fn(&DenseMatrix<f64>) -> Option<Vec<f64>>) -> Vec<f64> {
+    dense(x).ok().and_then(|m| predict(&m)).unwrap_or_else(|| vec![REFUSED; x.rows()])
+}
+
 // ---------------------------------------------------------------- smartcore forest
 
 struct SmartForest {
@@ -118,13 +130,10 @@ impl Regressor for SmartForest {
         self.p
     }
     fn predict_row(&self, row: &[f64]) -> f64 {
-        dense_row(row).ok().and_then(|m| self.model.predict(&m).ok()).and_then(|v| v.first().copied()).unwrap_or(REFUSED)
+        smart_row(row, |m| self.model.predict(m).ok())
     }
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
-        match dense(x).ok().and_then(|m| self.model.predict(&m).ok()) {
-            Some(v) => v,
-            None => vec![REFUSED; x.rows()],
-        }
+        smart_batch(x, |m| self.model.predict(m).ok())
     }
 }
 
@@ -152,13 +161,10 @@ impl<D: smartcore::metrics::distance::Distance<Vec<f64>> + Send + Sync> Regresso
         self.p
     }
     fn predict_row(&self, row: &[f64]) -> f64 {
-        dense_row(row).ok().and_then(|m| self.model.predict(&m).ok()).and_then(|v| v.first().copied()).unwrap_or(REFUSED)
+        smart_row(row, |m| self.model.predict(m).ok())
     }
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
-        match dense(x).ok().and_then(|m| self.model.predict(&m).ok()) {
-            Some(v) => v,
-            None => vec![REFUSED; x.rows()],
-        }
+        smart_batch(x, |m| self.model.predict(m).ok())
     }
 }
 
@@ -215,13 +221,10 @@ impl Regressor for SmartSvr {
         self.p
     }
     fn predict_row(&self, row: &[f64]) -> f64 {
-        dense_row(row).ok().and_then(|m| self.predict_dense(&m)).and_then(|v| v.first().copied()).unwrap_or(REFUSED)
+        smart_row(row, |m| self.predict_dense(m))
     }
     fn predict_batch(&self, x: &Matrix) -> Vec<f64> {
-        match dense(x).ok().and_then(|m| self.predict_dense(&m)) {
-            Some(v) => v,
-            None => vec![REFUSED; x.rows()],
-        }
+        smart_batch(x, |m| self.predict_dense(m))
     }
 }
 
