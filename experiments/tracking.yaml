@@ -40,3 +40,5 @@ tracking:
   fix_sources: [pnp, best]
   gaps_s: [1.0, 2.0, 5.0]
   pnp_max_tilt_deg: 10.0
+  alignment_s: 10.0
+  pnp_covariance: distance

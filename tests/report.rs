@@ -308,3 +308,70 @@ fn report_evaluates_held_out_routes_on_the_floor_plan() {
     }
     assert!(std::fs::read_to_string(run.join("plots/routes_error_vs_in_view.svg")).unwrap().contains("pnp p95"));
 }
+
+/// A hand-made tracking summary (the `vfmbench track` layout) with the given fused rows' per-axis errors.
+fn tracking_summary(dir: &std::path::Path, fused: &[(&str, f64, f64)]) -> std::path::PathBuf {
+    let t = dir.join("trk");
+    std::fs::create_dir_all(&t).unwrap();
+    let mut s = String::from(
+        "fix_source,method,frames,median_m,p95_m,max_m,yaw_median_deg,mean_nees,fixes_applied,fixes_rejected,x_mae_m,y_mae_m,z_mae_m,nees_median,nees_p95,hall_x_m,hall_y_m,hall_z_m\n",
+    );
+    s.push_str("pnp,fixes,100,0.3,1.9,3.6,5.9,4.1,80,0,0.01,0.02,0.5,2.0,9.0,8,20,4\n");
+    for (src, x, y) in fused {
+        s.push_str(&format!("{src},fused,100,0.2,1.0,2.0,1.2,6.5,70,10,{x},{y},0.4,3.0,15.0,8,20,4\n"));
+    }
+    std::fs::write(t.join("summary.csv"), s).unwrap();
+    t
+}
+
+#[test]
+fn report_adds_the_fused_tracking_row_to_table_6() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = smoke_run(tmp.path());
+    // The fused row with the smallest x-or-y error (knn on y, 0.125 m), not the `fixes` row (0.01).
+    let trk = tracking_summary(tmp.path(), &[("pnp", 0.30, 0.25), ("knn", 0.50, 0.125)]);
+    let out = run_in(tmp.path(), &["report", run.to_str().unwrap(), "--tracking", trk.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(run.join("report.md")).unwrap();
+    let line = md.lines().find(|l| l.contains("vfmbench, ArUco and IMU")).unwrap_or_else(|| panic!("no fused row in:\n{md}"));
+    // Hall 8 × 20 → 160 m²; 12.50 cm; 0.125 / 160 = 0.000781.
+    assert_eq!(
+        line,
+        "| **vfmbench, ArUco and IMU (fused knn fixes, on y)** | ArUco (simulated) and IMU, ESKF on held-out routes | 8.00 | 20.00 | 4.00 | 160.0000 | 12.50 | 0.000781 |"
+    );
+    // Without --tracking there is no such row.
+    let out = run_in(tmp.path(), &["report", run.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(!std::fs::read_to_string(run.join("report.md")).unwrap().contains("ArUco and IMU ("));
+}
+
+#[test]
+fn report_refuses_a_missing_or_corrupt_tracking_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = smoke_run(tmp.path());
+    let before = std::fs::read(run.join("report.md")).unwrap();
+    let trk = tracking_summary(tmp.path(), &[("pnp", 0.30, 0.25)]);
+    let good = std::fs::read_to_string(trk.join("summary.csv")).unwrap();
+    let cases: Vec<(String, &str)> = vec![
+        (String::new(), "empty"),
+        (good.replace("x_mae_m,", ""), "the header must be"),
+        (good.replace("0.30,0.25", "NaN,0.25"), "x_mae_m is NaN"),
+        (good.replace("0.30,0.25", "abc,0.25"), "x_mae_m `abc` is not a number"),
+        (good.replace(",8,20,4\n", ",8,20\n"), "expected 18 fields"),
+        (good.replace("pnp,fused", "pnp,kalman"), "method `kalman`"),
+        (good.lines().take(2).map(|l| format!("{l}\n")).collect(), "no `fused` row"),
+        (good.replace(",8,20,4\n", ",0,20,4\n"), "hall_x_m is 0"),
+    ];
+    for (text_, want) in &cases {
+        std::fs::write(trk.join("summary.csv"), text_).unwrap();
+        let out = run_in(tmp.path(), &["report", run.to_str().unwrap(), "--tracking", trk.to_str().unwrap()]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{want}: {err}");
+        assert!(err.starts_with("error: ") && err.contains("summary.csv") && err.contains(want), "{want}: {err}");
+        assert_eq!(std::fs::read(run.join("report.md")).unwrap(), before, "{want}: report.md untouched");
+    }
+    let out = run_in(tmp.path(), &["report", run.to_str().unwrap(), "--tracking", "no/such/dir"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no/such/dir") && err.contains("cannot read the tracking summary") && err.contains("vfmbench track"), "{err}");
+}

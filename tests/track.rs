@@ -59,3 +59,46 @@ fn track_refuses_an_experiment_without_a_tracking_section_and_bad_keys() {
         assert!(!tmp.path().join("results").exists(), "{f}: nothing written");
     }
 }
+
+#[test]
+fn experiment_refuses_a_tracking_file_and_an_inventory_file_naming_their_commands() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("tracking.yaml"), SMALL).unwrap();
+    std::fs::copy(root().join("experiments/inventory.yaml"), tmp.path().join("inventory.yaml")).unwrap();
+    for (f, want) in [("tracking.yaml", "run `vfmbench track tracking.yaml`"), ("inventory.yaml", "run `vfmbench count inventory.yaml`")] {
+        let out = run_in(tmp.path(), &["-q", "experiment", f]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{f}: {err}");
+        assert!(err.starts_with("error: ") && err.contains(want), "{f}: {err}");
+        assert!(!tmp.path().join("results").exists(), "{f}: nothing written");
+    }
+}
+
+#[test]
+fn the_summary_has_per_axis_errors_and_the_pnp_covariance_is_calibrated() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("tracking.yaml"), SMALL).unwrap();
+    let out = run_in(tmp.path(), &["-q", "track", "tracking.yaml", "--results", "a"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let dir = tmp.path().join("a/tracking");
+    let s = Csv::parse(&std::fs::read_to_string(dir.join("summary.csv")).unwrap());
+    let head: Vec<&str> = s.header.iter().map(|h| h.as_str()).collect();
+    assert_eq!(&head[10..], ["x_mae_m", "y_mae_m", "z_mae_m", "nees_median", "nees_p95", "hall_x_m", "hall_y_m", "hall_z_m"], "appended at the end");
+    for r in 0..s.rows.len() {
+        for c in ["x_mae_m", "y_mae_m", "z_mae_m"] {
+            let v: f64 = s.get(r, c).parse().unwrap();
+            assert!(v.is_finite() && v >= 0.0, "{c} {v}");
+        }
+        let (median, p95): (f64, f64) = (s.get(r, "nees_median").parse().unwrap(), s.get(r, "nees_p95").parse().unwrap());
+        assert!(median <= p95, "row {r}");
+        assert_eq!((s.get(r, "hall_x_m"), s.get(r, "hall_y_m"), s.get(r, "hall_z_m")), ("10", "15", "5"));
+    }
+    // The PnP fixes' covariance: fitted on the training rows to a mean NEES of
+    // 4 there; on the held-out routes' fixes the mean stays near it (the
+    // constant covariance gave 20–30).
+    let r = (0..s.rows.len()).find(|&r| s.get(r, "fix_source") == "pnp" && s.get(r, "method") == "fixes").unwrap();
+    let nees: f64 = s.get(r, "mean_nees").parse().unwrap();
+    assert!((1.0..10.0).contains(&nees), "pnp fixes mean NEES {nees}");
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("this model 4.00 /"), "the training mean NEES is 4 by construction:\n{md}");
+}

@@ -5,13 +5,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 
 use crate::eval;
 use crate::generate::source::experiment_dataset;
 use crate::report;
 
-use super::shared::{bar, load_experiment};
+use super::shared::{bar, load_experiment, resolve_experiment};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -27,7 +27,24 @@ pub struct Args {
 }
 
 pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
-    let mut exp = load_experiment(&a.file)?;
+    let mut exp = match load_experiment(&a.file) {
+        Ok(e) => e,
+        // An inventory file (`count:`) is `vfmbench count`'s: say so.
+        Err(e) => match resolve_experiment(&a.file).map(|p| crate::config::inventory::load(&p)) {
+            Ok(Ok(_)) => bail!("{}: is an inventory file (a `count:` section), not an experiment; run `vfmbench count {}`", a.file, a.file),
+            _ => return Err(e),
+        },
+    };
+    // A tracking experiment's results folder is `results/tracking/` too: the
+    // run would overwrite `vfmbench track`'s files with another kind of run.
+    if exp.tracking.is_some() {
+        bail!(
+            "{}: is a tracking experiment (it has a `tracking:` section); run `vfmbench track {}` — `experiment` would write {} over the tracking results",
+            a.file,
+            a.file,
+            exp.results_dir().display()
+        );
+    }
     if let Some(r) = a.results {
         exp.outputs.dir = r;
     }
@@ -51,7 +68,7 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     // The run itself is complete and on disk; the report is written next, before
     // anything is printed, so a closed stdout cannot cost it. A report that cannot
     // be written is said, and `vfmbench report` can retry it.
-    let report = (!a.no_report).then(|| report::build::load_tolerances(None).and_then(|tol| report::build::write_report(&dir, &tol, None)));
+    let report = (!a.no_report).then(|| report::build::load_tolerances(None).and_then(|tol| report::build::write_report(&dir, &tol, None, None)));
     print_summary(&out.record)?;
     say!("results: {}", dir.display());
     match report {

@@ -1,5 +1,6 @@
 //! `vfmbench report DIR`: set a run beside the paper's tables (and optionally
-//! another run) — `report::build::write_report` — and say what was written.
+//! another run, and a tracking run's Table 6 row) — `report::build::write_report`
+//! — and say what was written.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,11 +20,15 @@ pub struct Args {
     /// results/paper_rendered: projected vs rendered R²).
     #[arg(long, value_name = "DIR")]
     baseline: Option<PathBuf>,
+    /// A tracking run folder (`vfmbench track`'s, e.g. results/tracking): Table 6
+    /// gains its fused "ArUco and IMU" row, read from its summary.csv.
+    #[arg(long, value_name = "DIR")]
+    tracking: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
     let tol = load_tolerances(a.tolerances.as_deref()).map_err(anyhow::Error::msg)?;
-    let w = write_report(&a.dir, &tol, a.baseline.as_deref()).map_err(anyhow::Error::msg)?;
+    let w = write_report(&a.dir, &tol, a.baseline.as_deref(), a.tracking.as_deref()).map_err(anyhow::Error::msg)?;
     say!("{}: wrote {}", a.dir.display(), w.files.join(", "));
     if w.failures.is_empty() {
         say!("every compared R² is within tolerance");

@@ -16,15 +16,29 @@
 //!    prefix of each flight's marker frames).
 //! 3. The fixes, at the route's dataset rows:
 //!    - `pnp`: `pose::estimate_level` on the row's detections, covariance
-//!      diagonal from the PnP errors on the *training* rows (1.4826 × the
-//!      median absolute error per channel: robust to the ambiguity flips that
-//!      the gate rejects anyway);
+//!      diagonal from an error model fitted on the *training* rows only
+//!      ([`PnpErrorModel`]): 1σ of channel c = s · k_{m,c} · d^{p_c}, d the
+//!      distance from the fix to the nearest detected marker (at least
+//!      [`PNP_MIN_DISTANCE_M`]), p = 2 for x, y, z (a single marker's depth
+//!      error grows as d²/(f·L)) and 1 for yaw, m one marker or several;
+//!      k = 1.4826 × the median of |error| / d^p per class and channel
+//!      (robust to the ambiguity flips), then one scale s fitted so that the
+//!      training rows' mean NEES is 4 (its dimension). The constant
+//!      covariance it replaced (1.4826 × median |error| per channel) is
+//!      `tracking.pnp_covariance: constant`, and its training NEES is
+//!      reported either way;
 //!    - the best regressor — of the non-`pnp` entries, the one with the lowest
 //!      CV horizontal RMSE √(RMSE_x² + RMSE_y²), fold RMSEs pooled as the
 //!      root mean square — its held-out predictions, covariance diagonal from
 //!      the same CV residuals (σ² = mean over folds of RMSE², per target; yaw
 //!      from the circular MAE, σ = MAE·√(π/2)).
-//! 4. Per source, from its first fix on the route that the next fix (within
+//! 4. The filter's start biases: each flight's static alignment
+//!    (`sim::imu::static_alignment`, `tracking.alignment_s` seconds at rest
+//!    before take-off, stream `sim/imu/{i}/align`; 0: none) gives the
+//!    gyro bias and the accelerometer's z bias with their 1σ (plus the bias
+//!    walk up to the route's start); the horizontal accelerometer biases keep
+//!    the datasheet's turn-on spread.
+//! 5. Per source, from its first fix on the route that the next fix (within
 //!    1 s) agrees with (3√2 σ in position and heading, plus what the time base
 //!    allows in between): `fixes` (the latest fix held), `imu` (the ESKF
 //!    started at that fix, no further fixes) and
@@ -34,6 +48,8 @@
 //! # What is scored
 //!
 //! Per frame: the horizontal position error √(dx² + dy²) (as `report::routes`),
+//! the absolute error per axis (pooled into the mean absolute error per axis,
+//! the quantity of Table 6's "minimum error in x or y"),
 //! the absolute yaw error (degrees, wrapped), and NEES — for `imu` and `fused`
 //! the pose NEES (position and attitude, 6 degrees of freedom; consistent ≈ 6),
 //! for `fixes` the fix's own NEES against its stated covariance at the frames
@@ -63,11 +79,12 @@ use crate::models::registry::PNP;
 use crate::pose::{estimate_level, MarkerMap};
 use crate::rng::SeedTree;
 use crate::sim::flight::simulate_flight;
-use crate::sim::imu::{gravity, simulate_imu};
+use crate::sim::imu::{gravity, simulate_imu, static_alignment, Alignment};
 use crate::sim::timing::Trajectory;
 use crate::sim::{Camera, SimError, Warehouse};
 use crate::track::{
-    chi2_4_quantile, diag_cov, hold_fixes, initial_state, run_route, wrap_pi, Fix, FixSource, ProcessNoise, RouteCounts, RouteInput, TrackingConfig,
+    chi2_4_quantile, diag_cov, hold_fixes, initial_state, run_route, wrap_pi, Fix, FixSource, PnpCovariance, ProcessNoise, RouteCounts, RouteInput,
+    TrackingConfig,
 };
 
 use super::record::DatasetInfo;
@@ -79,6 +96,46 @@ pub const GAP_RECOVERY_S: f64 = 3.0;
 pub const SINCE_FIX_BINS_S: [f64; 5] = [0.25, 0.5, 1.0, 2.0, 5.0];
 /// Methods, in table order.
 pub const METHODS: [&str; 3] = ["fixes", "imu", "fused"];
+/// Powers of the distance in the PnP error model (x, y, z, yaw).
+pub const PNP_DISTANCE_POWER: [f64; 4] = [2.0, 2.0, 2.0, 1.0];
+/// The smallest distance the PnP error model uses (m).
+pub const PNP_MIN_DISTANCE_M: f64 = 0.25;
+/// Fewest training rows for a marker-count class to get its own factors
+/// (fewer: the class uses the factors of all rows).
+pub const PNP_MIN_CLASS_ROWS: usize = 20;
+
+/// The PnP fixes' error model, fitted on the training rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PnpErrorModel {
+    /// k per class (one marker, several) and channel (m / m^p, rad / m).
+    pub k: [[f64; 4]; 2],
+    /// The common scale s.
+    pub scale: f64,
+    /// Training rows per class.
+    pub rows: [usize; 2],
+    /// The constant 1σ (x, y, z m, yaw rad) the model replaces.
+    pub constant_sigma: [f64; 4],
+    /// The training rows' NEES (mean, median, p95) under the constant
+    /// covariance and under this model.
+    pub train_nees_constant: (f64, f64, f64),
+    pub train_nees: (f64, f64, f64),
+}
+
+impl PnpErrorModel {
+    /// 1σ (m, m, m, rad) of a fix from `markers` markers at distance `d` m.
+    pub fn sigma(&self, markers: usize, d: f64) -> [f64; 4] {
+        let class = usize::from(markers >= 2);
+        let d = if d.is_finite() { d.max(PNP_MIN_DISTANCE_M) } else { PNP_MIN_DISTANCE_M };
+        let mut out = [0.0; 4];
+        for (c, o) in out.iter_mut().enumerate() {
+            *o = (self.scale * self.k[class][c] * d.powf(PNP_DISTANCE_POWER[c])).max(1e-6);
+        }
+        out
+    }
+}
+
+/// One PnP fix: (x, y, z, yaw°), markers used, distance to the nearest detected marker (m).
+type PnpFix = ([f64; 4], usize, f64);
 
 /// Why a tracking run could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -124,6 +181,11 @@ pub struct SummaryRow {
     pub error_m: Stats,
     pub yaw_median_deg: f64,
     pub mean_nees: f64,
+    /// Median and p95 of the same NEES values.
+    pub nees_median: f64,
+    pub nees_p95: f64,
+    /// Mean absolute error per axis (x, y, z), metres.
+    pub mae_xyz_m: [f64; 3],
     /// Fixes applied and rejected by the gate (fused), or available (fixes).
     pub applied: usize,
     pub rejected: usize,
@@ -153,8 +215,8 @@ pub struct SinceFixRow {
 /// one) and the fused track, in the floor plan.
 pub type SourcePaths = (String, Vec<[f64; 2]>, Vec<[f64; 2]>);
 
-/// A fix source: its name, its 1σ (m, m, m, rad) and its fix per dataset row.
-type SourceDef = (String, [f64; 4], BTreeMap<usize, [f64; 4]>);
+/// A fix source: its name and its fix per dataset row with that fix's 1σ (m, m, m, rad).
+type SourceDef = (String, BTreeMap<usize, ([f64; 4], [f64; 4])>);
 
 /// One route's paths for the plots.
 #[derive(Debug, Clone, PartialEq)]
@@ -169,7 +231,11 @@ pub struct RoutePaths {
 pub struct TrackingRun {
     pub run: RunOutput,
     pub best: Option<(String, [f64; 4])>,
-    pub pnp_sigma: Option<[f64; 4]>,
+    pub pnp_model: Option<PnpErrorModel>,
+    /// The hall the routes were flown in (x, y, z), metres.
+    pub hall_m: [f64; 3],
+    /// Seconds of static alignment before each flight.
+    pub alignment_s: f64,
     pub routes: usize,
     pub frames: usize,
     pub route_seconds: f64,
@@ -197,6 +263,8 @@ struct Scored {
     yaw_deg: Vec<f64>,
     nees: Vec<f64>,
     since_fix: Vec<f64>,
+    /// |error| per axis.
+    abs_xyz: Vec<[f64; 3]>,
 }
 
 /// Run the tracking experiment `exp` (which must have a `tracking:` section)
@@ -220,26 +288,39 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
     let test_rows = &run_out.predictions.rows;
     let test_set: BTreeSet<usize> = test_rows.iter().copied().collect();
     let train_rows: Vec<usize> = (0..data.len()).filter(|r| !test_set.contains(r)).collect();
-    let pnp_fix = |r: usize| estimate_level(&obs[r], &map, &camera, Some(tc.pnp_max_tilt_deg)).map(|p| [p.x_m, p.y_m, p.z_m, p.yaw_deg]);
+    let pnp_fix = |r: usize| -> Option<PnpFix> {
+        let p = estimate_level(&obs[r], &map, &camera, Some(tc.pnp_max_tilt_deg))?;
+        let d = obs[r]
+            .iter()
+            .filter_map(|det| map.get(det.id))
+            .map(|m| ((p.x_m - m.origin.x).powi(2) + (p.y_m - m.origin.y).powi(2) + (p.z_m - m.origin.z).powi(2)).sqrt())
+            .fold(f64::INFINITY, f64::min);
+        Some(([p.x_m, p.y_m, p.z_m, p.yaw_deg], p.markers_used, d))
+    };
 
     // Fix sources and their covariances.
     let mut sources: Vec<SourceDef> = Vec::new();
     let mut best_out = None;
-    let mut pnp_sigma = None;
+    let pnp_sigma = |model: &PnpErrorModel, markers: usize, d: f64| match tc.pnp_covariance {
+        PnpCovariance::Distance => model.sigma(markers, d),
+        PnpCovariance::Constant => model.constant_sigma,
+    };
+    let mut pnp_model = None;
     for src in &tc.fix_sources {
         match src {
             FixSource::Pnp => {
-                let sigma = pnp_sigma_from(data, &train_rows, &pnp_fix).ok_or(TrackError::NoPnpCovariance)?;
-                let fixes: BTreeMap<usize, [f64; 4]> = test_rows.par_iter().filter_map(|&r| pnp_fix(r).map(|f| (r, f))).collect();
-                pnp_sigma = Some(sigma);
-                sources.push(("pnp".to_string(), sigma, fixes));
+                let model = pnp_model_from(data, &train_rows, &pnp_fix).ok_or(TrackError::NoPnpCovariance)?;
+                let fixes: BTreeMap<usize, ([f64; 4], [f64; 4])> =
+                    test_rows.par_iter().filter_map(|&r| pnp_fix(r).map(|(f, m, d)| (r, (f, pnp_sigma(&model, m, d))))).collect();
+                pnp_model = Some(model);
+                sources.push(("pnp".to_string(), fixes));
             }
             FixSource::Best => {
                 let (name, sigma) = best_regressor(&run_out).ok_or(TrackError::NoBest)?;
                 let preds = predictions_of(&run_out, &name).ok_or(TrackError::NoBest)?;
-                let fixes = test_rows.iter().enumerate().map(|(i, &r)| (r, [preds[0][i], preds[1][i], preds[2][i], preds[3][i]])).collect();
+                let fixes = test_rows.iter().enumerate().map(|(i, &r)| (r, ([preds[0][i], preds[1][i], preds[2][i], preds[3][i]], sigma))).collect();
                 best_out = Some((name.clone(), sigma));
-                sources.push((name, sigma, fixes));
+                sources.push((name, fixes));
             }
         }
     }
@@ -263,17 +344,18 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
             let frames = &fl.frames[..=(last as usize).min(fl.frames.len() - 1)];
             let Some(tr) = Trajectory::new(frames, &tc.timing, flights_cfg.step_m, flights_cfg.yaw_step_deg) else { return Ok(RouteResult::default()) };
             let imu = simulate_imu(&tr, &tc.imu, &mut seeds.stream(&format!("sim/imu/{flight}")));
+            let align = static_alignment(&imu, &tc.imu.noise(), tc.alignment_s, &mut seeds.stream(&format!("sim/imu/{flight}/align")));
             let steps: Vec<u32> = (first..=last).collect();
             let frame_t: Vec<f64> = steps.iter().map(|&s| tr.time_of(s as usize)).collect();
             let truth: Vec<_> = frame_t.iter().map(|&t| tr.state(t)).collect();
             let src_fixes: Vec<SourceFixes> = sources
                 .iter()
-                .map(|(name, sigma, fx)| SourceFixes {
+                .map(|(name, fx)| SourceFixes {
                     name: name.clone(),
                     fixes: steps
                         .iter()
                         .map(|s| {
-                            rows.get(s).and_then(|r| fx.get(r)).map(|f| Fix {
+                            rows.get(s).and_then(|r| fx.get(r)).map(|(f, sigma)| Fix {
                                 position: Vector3::new(f[0], f[1], f[2]),
                                 yaw_rad: f[3].to_radians(),
                                 cov: diag_cov(*sigma),
@@ -282,7 +364,7 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
                         .collect(),
                 })
                 .collect();
-            let ctx = RouteCtx { frame_t: &frame_t, truth: &truth, imu: &imu.samples, noise: pn, g, gate, tc };
+            let ctx = RouteCtx { frame_t: &frame_t, truth: &truth, imu: &imu.samples, noise: pn, g, gate, tc, align };
             Ok(score_route(flight, &ctx, &src_fixes))
         })
         .collect();
@@ -305,6 +387,15 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
             let err = all(&|s| &s.err);
             let nees = all(&|s| &s.nees);
             let finite_nees: Vec<f64> = nees.iter().copied().filter(|v| v.is_finite()).collect();
+            let nees_stats = Stats::of(finite_nees.iter().copied());
+            let mut mae_xyz_m = [f64::NAN; 3];
+            for (a, m) in mae_xyz_m.iter_mut().enumerate() {
+                let v: Vec<f64> =
+                    results.iter().filter_map(|r| r.scores.get(si)).flat_map(|s| s[mi].abs_xyz.iter().map(move |e| e[a])).filter(|v| v.is_finite()).collect();
+                if !v.is_empty() {
+                    *m = v.iter().sum::<f64>() / v.len() as f64;
+                }
+            }
             let counts = results.iter().filter_map(|r| r.counts.get(si)).fold(RouteCounts::default(), |a, c| RouteCounts {
                 applied: a.applied + c.applied,
                 rejected: a.rejected + c.rejected,
@@ -322,6 +413,9 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
                 error_m: Stats::of(err.iter().copied()),
                 yaw_median_deg: Stats::of(all(&|s| &s.yaw_deg)).median,
                 mean_nees: if finite_nees.is_empty() { f64::NAN } else { finite_nees.iter().sum::<f64>() / finite_nees.len() as f64 },
+                nees_median: nees_stats.median,
+                nees_p95: nees_stats.p95,
+                mae_xyz_m,
                 applied,
                 rejected,
             });
@@ -352,7 +446,9 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
         routes: results.iter().filter(|r| r.frames > 0).count(),
         run: run_out,
         best: best_out,
-        pnp_sigma,
+        pnp_model,
+        hall_m: sim.world.hall_m,
+        alignment_s: tc.alignment_s,
         frames,
         route_seconds,
         summary,
@@ -366,28 +462,66 @@ pub fn track(exp: &Experiment, data: &Dataset, info: DatasetInfo, dataset_s: f64
     })
 }
 
-/// 1.4826 × the median absolute PnP error per channel over (at most 4000 of) `rows`.
-fn pnp_sigma_from(data: &Dataset, rows: &[usize], pnp_fix: &(dyn Fn(usize) -> Option<[f64; 4]> + Sync)) -> Option<[f64; 4]> {
+/// (mean, median, p95) of some values.
+fn nees_summary(v: &[f64]) -> (f64, f64, f64) {
+    let st = Stats::of(v.iter().copied());
+    let mean = if st.n == 0 { f64::NAN } else { v.iter().filter(|x| x.is_finite()).sum::<f64>() / st.n as f64 };
+    (mean, st.median, st.p95)
+}
+
+/// 1.4826 × the median of some absolute values (at least 1e-9).
+fn robust_sigma(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    v.sort_by(f64::total_cmp);
+    (1.4826 * quantile(&v, 0.5)).max(1e-9)
+}
+
+/// The PnP error model fitted on (at most 4000 of) the training `rows`.
+fn pnp_model_from(data: &Dataset, rows: &[usize], pnp_fix: &(dyn Fn(usize) -> Option<PnpFix> + Sync)) -> Option<PnpErrorModel> {
     let stride = rows.len().div_ceil(4000).max(1);
     let picked: Vec<usize> = rows.iter().copied().step_by(stride).collect();
-    let errs: Vec<[f64; 4]> = picked
+    // (error per channel, class, distance).
+    let errs: Vec<([f64; 4], usize, f64)> = picked
         .par_iter()
         .filter_map(|&r| {
-            let f = pnp_fix(r)?;
+            let (f, markers, d) = pnp_fix(r)?;
             let t = [data.targets[0][r], data.targets[1][r], data.targets[2][r], data.targets[3][r]];
-            Some([f[0] - t[0], f[1] - t[1], f[2] - t[2], wrap_pi((f[3] - t[3]).to_radians())])
+            let e = [f[0] - t[0], f[1] - t[1], f[2] - t[2], wrap_pi((f[3] - t[3]).to_radians())];
+            let d = if d.is_finite() { d.max(PNP_MIN_DISTANCE_M) } else { PNP_MIN_DISTANCE_M };
+            e.iter().all(|v| v.is_finite()).then_some((e, usize::from(markers >= 2), d))
         })
         .collect();
     if errs.is_empty() {
         return None;
     }
-    let mut out = [0.0; 4];
-    for (c, o) in out.iter_mut().enumerate() {
-        let mut v: Vec<f64> = errs.iter().map(|e| e[c].abs()).filter(|x| x.is_finite()).collect();
-        v.sort_by(f64::total_cmp);
-        *o = (1.4826 * quantile(&v, 0.5)).max(1e-6);
+    let mut constant_sigma = [0.0; 4];
+    for (c, o) in constant_sigma.iter_mut().enumerate() {
+        *o = robust_sigma(errs.iter().map(|e| e.0[c].abs()).collect()).max(1e-6);
     }
-    Some(out)
+    let rows_of = [errs.iter().filter(|e| e.1 == 0).count(), errs.iter().filter(|e| e.1 == 1).count()];
+    let mut k = [[0.0; 4]; 2];
+    for (class, kc) in k.iter_mut().enumerate() {
+        let own = rows_of[class] >= PNP_MIN_CLASS_ROWS;
+        for (c, kv) in kc.iter_mut().enumerate() {
+            *kv = robust_sigma(errs.iter().filter(|e| !own || e.1 == class).map(|e| e.0[c].abs() / e.2.powf(PNP_DISTANCE_POWER[c])).collect());
+        }
+    }
+    let nees_with = |sigma: &dyn Fn(usize, f64) -> [f64; 4]| -> Vec<f64> {
+        errs.iter()
+            .map(|(e, class, d)| {
+                let s = sigma(*class, *d);
+                (0..4).map(|c| (e[c] / s[c]).powi(2)).sum::<f64>()
+            })
+            .collect()
+    };
+    let unscaled = PnpErrorModel { k, scale: 1.0, rows: rows_of, constant_sigma, train_nees_constant: (0.0, 0.0, 0.0), train_nees: (0.0, 0.0, 0.0) };
+    let raw = nees_with(&|class, d| unscaled.sigma(if class == 1 { 2 } else { 1 }, d));
+    let mean_raw = nees_summary(&raw).0;
+    let scale = if mean_raw.is_finite() && mean_raw > 0.0 { (mean_raw / 4.0).sqrt() } else { 1.0 };
+    let model = PnpErrorModel { scale, ..unscaled };
+    let train_nees = nees_summary(&nees_with(&|class, d| model.sigma(if class == 1 { 2 } else { 1 }, d)));
+    let train_nees_constant = nees_summary(&nees_with(&|_, _| constant_sigma));
+    Some(PnpErrorModel { train_nees, train_nees_constant, ..model })
 }
 
 /// The non-pnp entry with the lowest CV horizontal RMSE, and its 1σ per target (m, m, m, rad).
@@ -442,6 +576,8 @@ struct RouteCtx<'a> {
     g: Vector3<f64>,
     gate: f64,
     tc: &'a TrackingConfig,
+    /// The flight's static alignment, if it has one.
+    align: Option<Alignment>,
 }
 
 #[derive(Default)]
@@ -497,7 +633,17 @@ fn score_route(flight: u32, ctx: &RouteCtx, sources: &[SourceFixes]) -> RouteRes
         let truth = &ctx.truth[start..];
         let Some(f0) = fixes[0].as_ref() else { continue };
         let n = ctx.tc.imu.noise();
-        let (x0, p0) = initial_state(f0, tc.init_velocity_sigma_m_s, tc.init_tilt_sigma_deg.to_radians(), n.gyro_turn_on, n.accel_turn_on);
+        let (mut x0, mut p0) = initial_state(f0, tc.init_velocity_sigma_m_s, tc.init_tilt_sigma_deg.to_radians(), n.gyro_turn_on, n.accel_turn_on);
+        if let Some(a) = &ctx.align {
+            // The alignment's estimates, their 1σ grown by the bias walk since take-off.
+            let t0 = frame_t[0].max(0.0);
+            x0.wb = a.gyro_bias;
+            x0.ab.z = a.accel_bias_z;
+            for i in 0..3 {
+                p0[(crate::track::eskf::WB + i, crate::track::eskf::WB + i)] = a.gyro_sigma * a.gyro_sigma + n.gyro_walk * n.gyro_walk * t0;
+            }
+            p0[(crate::track::eskf::AB + 2, crate::track::eskf::AB + 2)] = a.accel_sigma_z * a.accel_sigma_z + n.accel_walk * n.accel_walk * t0;
+        }
         let input = RouteInput {
             imu: ctx.imu,
             frame_t,
@@ -524,6 +670,10 @@ fn score_route(flight: u32, ctx: &RouteCtx, sources: &[SourceFixes]) -> RouteRes
             since.push(frame_t[k] - last_t);
         }
         let err = |p: &Vector3<f64>, k: usize| (p.x - truth[k].position.x).hypot(p.y - truth[k].position.y);
+        let abs_xyz = |p: &Vector3<f64>, k: usize| -> [f64; 3] {
+            let d = p - truth[k].position;
+            [d.x.abs(), d.y.abs(), d.z.abs()]
+        };
         let yaw_err = |y: f64, k: usize| wrap_pi(y - truth[k].euler.x).to_degrees().abs();
         let q_true = |k: usize| UnitQuaternion::from_rotation_matrix(&truth[k].rotation);
         let mut s_fix = Scored::default();
@@ -532,12 +682,14 @@ fn score_route(flight: u32, ctx: &RouteCtx, sources: &[SourceFixes]) -> RouteRes
             s_fix.err.push(err(&p, k));
             s_fix.yaw_deg.push(yaw_err(y, k));
             s_fix.since_fix.push(since[k]);
+            s_fix.abs_xyz.push(abs_xyz(&p, k));
             s_fix.nees.push(fixes[k].as_ref().map_or(f64::NAN, |f| fix_nees(f, &truth[k].position, truth[k].euler.x)));
         }
         let score_filter = |est: &[crate::track::FrameEstimate], with_since: bool| {
             let mut s = Scored::default();
             for (k, e) in est.iter().enumerate() {
                 s.err.push(err(&e.position, k));
+                s.abs_xyz.push(abs_xyz(&e.position, k));
                 s.yaw_deg.push(yaw_err(e.yaw_rad, k));
                 if with_since {
                     s.since_fix.push(since[k]);

@@ -112,10 +112,21 @@ pub struct Written {
     pub failures: Vec<String>,
 }
 
+/// Read the `summary.csv` of the tracking run folder `dir` (`vfmbench track`'s
+/// `results/tracking`) for Table 6's fused row.
+pub fn read_tracking(dir: &Path) -> Result<Vec<super::tracking::SummaryLine>, String> {
+    let path = dir.join("summary.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: cannot read the tracking summary ({e}); run `vfmbench track` first", path.display()))?;
+    super::tracking::parse_summary(&text, &path)
+}
+
 /// Write `report.md`, `report.csv` and the figures into the run folder `dir`;
-/// with `baseline`, also a section setting this run beside that run's folder.
-pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Result<Written, String> {
+/// with `baseline`, also a section setting this run beside that run's folder;
+/// with `tracking` (a `vfmbench track` folder), Table 6's fused row. Both are
+/// read before anything is written.
+pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>, tracking: Option<&Path>) -> Result<Written, String> {
     let (rec, cmp) = comparison(dir, tol)?;
+    let tracking = tracking.map(read_tracking).transpose()?;
     let other = baseline.map(|b| read_record(b).map(|r| (r, b.display().to_string()))).transpose()?;
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut figures: Vec<(String, String)> = Vec::new();
@@ -156,7 +167,7 @@ pub fn write_report(dir: &Path, tol: &Tolerances, baseline: Option<&Path>) -> Re
         files.push(("plots/r2_vs_paper.png".into(), bars.png));
         files.push(("plots/r2_vs_paper.svg".into(), bars.svg.into_bytes()));
     }
-    let mut md = report_md(&rec, &cmp, &table6()?, &figures);
+    let mut md = report_md(&rec, &cmp, &table6()?, &figures, tracking.as_deref());
     // Held-out flights only: route statistics and figures (nothing for a random split).
     if super::routes::applies(&rec) {
         let (record_file, preds_file) = (dir.join("run.json").display().to_string(), preds_path.display().to_string());

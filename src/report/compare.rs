@@ -171,6 +171,31 @@ pub fn table6_pnp_row(rec: &RunRecord) -> Option<(Table6Row, String)> {
     table6_row_of(rec, true)
 }
 
+/// Table 6's "ArUco and IMU" row from a tracking run's summary
+/// (`report::tracking::parse_summary`): of the `fused` rows, the one with
+/// the lowest mean absolute error in x or y; the task area is the hall the
+/// routes were flown in. `None` without a `fused` row.
+pub fn table6_tracking_row(lines: &[super::tracking::SummaryLine]) -> Option<(Table6Row, String)> {
+    let (line, axis, mae) = lines
+        .iter()
+        .filter(|l| l.method == "fused")
+        .map(|l| if l.mae_xyz_m[1] < l.mae_xyz_m[0] { (l, "y", l.mae_xyz_m[1]) } else { (l, "x", l.mae_xyz_m[0]) })
+        .min_by(|a, b| a.2.total_cmp(&b.2))?;
+    let [x, y, z] = line.hall_m;
+    let area = x * y;
+    let row = Table6Row {
+        reference: "vfmbench".into(),
+        method: "ArUco (simulated) and IMU, ESKF on held-out routes".into(),
+        x_m: Some(x),
+        y_m: Some(y),
+        z_m: Some(z),
+        area_m2: area,
+        min_error_xy_cm: mae * 100.0,
+        error_per_area: mae / area,
+    };
+    Some((row, format!("fused {} fixes, on {axis}", line.fix_source)))
+}
+
 fn table6_row_of(rec: &RunRecord, geometric: bool) -> Option<(Table6Row, String)> {
     let hall = rec.config.pointer("/source/simulate/world/hall_m").and_then(|v| v.as_array()).map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<_>>());
     let best = rec

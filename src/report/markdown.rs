@@ -6,8 +6,9 @@ use std::fmt::Write as _;
 
 use crate::eval::RunRecord;
 
-use super::compare::{table6_pnp_row, table6_row, CellCheck, Comparison};
+use super::compare::{table6_pnp_row, table6_row, table6_tracking_row, CellCheck, Comparison};
 use super::paper::Table6Row;
+use super::tracking::SummaryLine;
 
 pub(super) fn f(v: f64, d: usize) -> String {
     if v.is_finite() {
@@ -93,8 +94,9 @@ fn unit(target: &str) -> &'static str {
     }
 }
 
-/// `report.md`.
-pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], plots: &[(String, String)]) -> String {
+/// `report.md`; with `tracking` (a tracking run's `summary.csv` rows), Table 6
+/// gains the "ArUco and IMU" row of the fused tracking.
+pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], plots: &[(String, String)], tracking: Option<&[SummaryLine]>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# vfmbench report: `{}`\n", rec.name);
     let _ = writeln!(
@@ -243,6 +245,9 @@ pub fn report_md(rec: &RunRecord, cmp: &Comparison, published6: &[Table6Row], pl
     }
     if let Some((r, which)) = table6_pnp_row(rec) {
         row(&format!("**vfmbench PnP ({which})**"), &r, f(r.error_per_area, 6));
+    }
+    if let Some((r, which)) = tracking.and_then(table6_tracking_row) {
+        row(&format!("**vfmbench, ArUco and IMU ({which})**"), &r, f(r.error_per_area, 6));
     }
     s.push('\n');
     if !plots.is_empty() {

@@ -25,6 +25,15 @@
 //! names it `sim/imu/{i}`), turn-on biases first, then per sample the gyro
 //! noise, accel noise, gyro walk and accel walk (x, y, z each).
 //!
+//! Static alignment ([`static_alignment`]): before a flight the drone rests
+//! for a few seconds and averages its IMU — the gyro bias (all three axes) and
+//! the accelerometer's z bias (|a_m| − g; at rest and level to within a
+//! degree the tilt's share, g(1 − cos θ), is below 0.2 mg) are estimated, as
+//! PX4 and ArduPilot calibrate the gyro at boot. The horizontal accelerometer
+//! biases are not: at rest they cannot be told from a tilt. The mean of N
+//! white-noise samples is drawn directly (it is Gaussian with σ_n/√T); it has
+//! its own stream (`sim/imu/{i}/align`), so the flight's record is unchanged.
+//!
 //! Must not: read files or know the filter.
 
 use crate::rng::{self, StreamRng};
@@ -106,6 +115,31 @@ pub fn simulate_imu_with(traj: &Trajectory, dt: f64, g: f64, noise: &ImuNoise, r
         ab += wa * da;
     }
     rec
+}
+
+/// What a static alignment measured: bias estimates and their 1σ (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    pub gyro_bias: Vec3,
+    pub gyro_sigma: f64,
+    /// Only z is measured; x and y are zero (not observable at rest).
+    pub accel_bias_z: f64,
+    pub accel_sigma_z: f64,
+}
+
+/// The static alignment of `seconds` at rest before the record starts: the
+/// true turn-on biases of `rec` (its first sample's) plus the averaging noise
+/// of `seconds` of white noise, drawn from `rng` (gyro x, y, z, then accel z).
+/// `None` for an empty record or a non-positive duration.
+pub fn static_alignment(rec: &ImuRecord, noise: &ImuNoise, seconds: f64, rng: &mut StreamRng) -> Option<Alignment> {
+    let (gb, ab) = (rec.gyro_bias.first()?, rec.accel_bias.first()?);
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return None;
+    }
+    let (sg, sa) = (noise.gyro_noise / seconds.sqrt(), noise.accel_noise / seconds.sqrt());
+    let n = normal3(rng);
+    let nz = rng::normal(rng);
+    Some(Alignment { gyro_bias: gb + sg * n, gyro_sigma: sg, accel_bias_z: ab.z + sa * nz, accel_sigma_z: sa })
 }
 
 #[cfg(test)]

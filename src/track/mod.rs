@@ -8,6 +8,7 @@
 //!   integrated between the camera frames (each sample held over its period,
 //!   `sim::imu`), a fix applied at its frame when the method uses
 //!   fixes, and the estimate recorded at every frame;
+//! - [`PnpCovariance`], which covariance the PnP fixes get;
 //! - the `tracking:` section of an experiment ([`RawTracking`],
 //!   [`TrackingConfig`], [`check_tracking`]): the filter's own keys here, the
 //!   time base and IMU keys in `sim::settings::motion`.
@@ -59,6 +60,13 @@ pub mod defaults {
     pub const PNP_MAX_TILT_DEG: f64 = 10.0;
     /// Fix sources: PnP and the best regressor.
     pub const FIX_SOURCES: [&str; 2] = ["pnp", "best"];
+    /// Seconds of static alignment at rest before each flight (`tracking.alignment_s`; 0: none)
+    /// (`sim::imu::static_alignment`): the filter starts from the gyro bias
+    /// and accelerometer z bias it measured instead of zero with the
+    /// datasheet's turn-on spread. PX4 and ArduPilot calibrate the gyro over
+    /// a few seconds at rest at boot; 10 s brings the BMI088's 0.014 °/s/√Hz
+    /// down to 0.0044 °/s (from a ±1 °/s turn-on offset).
+    pub const ALIGNMENT_S: f64 = 10.0;
 }
 
 /// Where the fixes come from.
@@ -76,6 +84,21 @@ impl FixSource {
     pub const NAMES: [&'static str; 2] = ["pnp", "best"];
 }
 
+/// The covariance of the PnP fixes (`tracking.pnp_covariance`; both fitted
+/// on the training rows, `eval::tracking`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PnpCovariance {
+    /// One 1σ per channel for every fix: 1.4826 × the median |error|.
+    Constant,
+    /// By marker count and distance, scaled to a training mean NEES of 4 (the default).
+    Distance,
+}
+
+impl PnpCovariance {
+    pub const NAMES: [&'static str; 2] = ["distance", "constant"];
+}
+
 /// The checked `tracking:` section.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrackingConfig {
@@ -88,6 +111,9 @@ pub struct TrackingConfig {
     pub gaps_s: Vec<f64>,
     pub pnp_max_tilt_deg: f64,
     pub reset_after_rejections: usize,
+    /// Seconds of static alignment before each flight (0: none).
+    pub alignment_s: f64,
+    pub pnp_covariance: PnpCovariance,
 }
 
 impl Default for TrackingConfig {
@@ -103,6 +129,8 @@ impl Default for TrackingConfig {
             gaps_s: d::GAPS_S.to_vec(),
             pnp_max_tilt_deg: d::PNP_MAX_TILT_DEG,
             reset_after_rejections: d::RESET_AFTER_REJECTIONS,
+            alignment_s: d::ALIGNMENT_S,
+            pnp_covariance: PnpCovariance::Distance,
         }
     }
 }
@@ -119,7 +147,12 @@ pub struct RawTracking {
     pub gaps_s: Option<Sp<Vec<f64>>>,
     pub pnp_max_tilt_deg: Option<Sp<f64>>,
     pub reset_after_rejections: Option<Sp<i64>>,
+    pub alignment_s: Option<Sp<f64>>,
+    pub pnp_covariance: Option<Sp<String>>,
 }
+
+/// The longest static alignment (s).
+pub const MAX_ALIGNMENT_S: f64 = 600.0;
 
 /// Most gaps measured.
 pub const MAX_GAPS: usize = 8;
@@ -176,6 +209,14 @@ pub fn check_tracking(raw: &RawTracking, ck: &Checker) -> Result<TrackingConfig,
         }
     };
     let reset_after_rejections = ck.count_in("tracking.reset_after_rejections", &raw.reset_after_rejections, d::RESET_AFTER_REJECTIONS, 1, 1000)?;
+    let alignment_s = ck.f64_in("tracking.alignment_s", &raw.alignment_s, d::ALIGNMENT_S, Interval::closed(0.0, MAX_ALIGNMENT_S))?;
+    let pnp_covariance = match &raw.pnp_covariance {
+        None => PnpCovariance::Distance,
+        Some(v) => match ck.choice_value("tracking.pnp_covariance", v, &PnpCovariance::NAMES)? {
+            "constant" => PnpCovariance::Constant,
+            _ => PnpCovariance::Distance,
+        },
+    };
     Ok(TrackingConfig {
         timing,
         imu,
@@ -186,6 +227,8 @@ pub fn check_tracking(raw: &RawTracking, ck: &Checker) -> Result<TrackingConfig,
         gaps_s,
         pnp_max_tilt_deg,
         reset_after_rejections,
+        alignment_s,
+        pnp_covariance,
     })
 }
 

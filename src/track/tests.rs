@@ -50,6 +50,10 @@ fn every_key_is_checked_and_named() {
         ("  gaps_s: [1, 0]\n", "tracking.gaps_s[1]"),
         ("  gaps_s: [1, 2, 3, 4, 5, 6, 7, 8, 9]\n", "tracking.gaps_s"),
         ("  gaps_s: [61]\n", "tracking.gaps_s[0]"),
+        ("  alignment_s: -1\n", "tracking.alignment_s"),
+        ("  alignment_s: 601\n", "tracking.alignment_s"),
+        ("  alignment_s: .nan\n", "tracking.alignment_s"),
+        ("  pnp_covariance: jacobian\n", "tracking.pnp_covariance"),
     ];
     for (yaml, want) in cases {
         let e = load(yaml).expect_err(yaml);
@@ -60,6 +64,8 @@ fn every_key_is_checked_and_named() {
     let t = e.tracking.unwrap();
     assert_eq!((t.timing.speed_m_s, t.timing.camera_hz, t.imu.rate_hz), (1.5, 30.0, 400.0));
     assert_eq!((t.fix_sources, t.gaps_s), (vec![super::FixSource::Best], vec![0.5]));
+    let t = load("  alignment_s: 0\n  pnp_covariance: constant\n").unwrap().tracking.unwrap();
+    assert_eq!((t.alignment_s, t.pnp_covariance), (0.0, super::PnpCovariance::Constant));
 }
 
 #[test]
