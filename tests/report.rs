@@ -355,8 +355,8 @@ fn report_refuses_a_missing_or_corrupt_tracking_summary() {
     let cases: Vec<(String, &str)> = vec![
         (String::new(), "empty"),
         (good.replace("x_mae_m,", ""), "the header must be"),
-        (good.replace("0.30,0.25", "NaN,0.25"), "x_mae_m is NaN"),
-        (good.replace("0.30,0.25", "abc,0.25"), "x_mae_m `abc` is not a number"),
+        (good.replace("0.3,0.25", "NaN,0.25"), "x_mae_m is NaN"),
+        (good.replace("0.3,0.25", "abc,0.25"), "x_mae_m `abc` is not a number"),
         (good.replace(",8,20,4\n", ",8,20\n"), "expected 18 fields"),
         (good.replace("pnp,fused", "pnp,kalman"), "method `kalman`"),
         (good.lines().take(2).map(|l| format!("{l}\n")).collect(), "no `fused` row"),

@@ -29,9 +29,11 @@ pub struct Args {
 pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     let mut exp = match load_experiment(&a.file) {
         Ok(e) => e,
-        // An inventory file (`count:`) is `vfmbench count`'s: say so.
-        Err(e) => match resolve_experiment(&a.file).map(|p| crate::config::inventory::load(&p)) {
-            Ok(Ok(_)) => bail!("{}: is an inventory file (a `count:` section), not an experiment; run `vfmbench count {}`", a.file, a.file),
+        // A valid inventory file (a top-level `count:`) is `vfmbench count`'s: say so.
+        Err(e) => match resolve_experiment(&a.file).map(|p| (std::fs::read_to_string(&p).unwrap_or_default(), crate::config::inventory::load(&p))) {
+            Ok((text, Ok(_))) if text.lines().any(|l| l.starts_with("count:")) => {
+                bail!("{}: is an inventory file (a `count:` section), not an experiment; run `vfmbench count {}`", a.file, a.file)
+            }
             _ => return Err(e),
         },
     };
