@@ -18,7 +18,8 @@
 //!
 //! Noise: white noise of density σ_ωn, σ_an (so σ/√Δt per sample), bias random
 //! walks and turn-on biases ω_b(0), a_b(0) drawn once per flight from N(0, σ²)
-//! — the figures of `sim::settings::motion` (BMI088 defaults). At rest and
+//! — the figures of `sim::settings::motion` (BMI088 defaults; which are
+//! data-sheet values and which are assumptions is said there). At rest and
 //! level the accelerometer reads +9.80665 m/s² on z, as a real one does.
 //!
 //! Seeds: flight `i`'s IMU draws only from the stream it is handed (the caller
@@ -184,6 +185,29 @@ mod tests {
         // Seeded: the same stream gives the same record.
         let a = simulate_imu(&hover(3), &cfg, &mut SeedTree::new(3).stream("imu/0"));
         assert_eq!(a, simulate_imu(&hover(3), &cfg, &mut SeedTree::new(3).stream("imu/0")));
+    }
+
+    #[test]
+    fn a_static_alignment_measures_the_turn_on_biases_to_the_averaging_noise() {
+        let cfg = ImuConfig::default();
+        let n = cfg.noise();
+        let (mut eg, mut ea) = (Vec::new(), Vec::new());
+        for i in 0..300 {
+            let rec = simulate_imu(&hover(2), &cfg, &mut SeedTree::new(4).stream(&format!("imu/{i}")));
+            let a = static_alignment(&rec, &n, 10.0, &mut SeedTree::new(4).stream(&format!("imu/{i}/align"))).unwrap();
+            assert!((a.gyro_sigma - n.gyro_noise / 10f64.sqrt()).abs() < 1e-15 && (a.accel_sigma_z - n.accel_noise / 10f64.sqrt()).abs() < 1e-15);
+            eg.push((a.gyro_bias - rec.gyro_bias[0]).x / a.gyro_sigma);
+            ea.push((a.accel_bias_z - rec.accel_bias[0].z) / a.accel_sigma_z);
+        }
+        // The errors are the stated 1σ (normalised spread near 1), far below the turn-on spread.
+        let sd = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        assert!((sd(&eg) - 1.0).abs() < 0.15 && (sd(&ea) - 1.0).abs() < 0.15, "{} {}", sd(&eg), sd(&ea));
+        assert!(n.gyro_noise / 10f64.sqrt() < 0.01 * n.gyro_turn_on);
+        // No alignment for no time, or for an empty record.
+        let rec = simulate_imu(&hover(2), &cfg, &mut SeedTree::new(4).stream("imu/x"));
+        assert!(static_alignment(&rec, &n, 0.0, &mut SeedTree::new(4).stream("a")).is_none());
+        let empty = ImuRecord { samples: vec![], gyro_bias: vec![], accel_bias: vec![] };
+        assert!(static_alignment(&empty, &n, 10.0, &mut SeedTree::new(4).stream("a")).is_none());
     }
 
     #[test]

@@ -13,9 +13,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::check::{Bound, Checker, ConfigError, Interval, Sp};
 
-/// Defaults and where they come from. The IMU values are those of the Bosch
-/// BMI088 (data sheet BST-BMI088-DS001, rev. 1.3, tables 1–2: typical values),
-/// the IMU of common flight controllers (Pixhawk 4 / 6C class).
+/// Defaults and where they come from. The IMU is modelled on the Bosch
+/// BMI088, the IMU of common flight controllers (Pixhawk 4 / 6C class, the
+/// Crazyflie 2.1). Its figures were checked (session 19) against the data
+/// sheet as quoted by several independent projects' simulation and driver
+/// notes found with the search tool — BST-BMI088-DS000-19 (rev. 1.9),
+/// table 4 (accelerometer) and table 5 (gyroscope) — not against the PDF
+/// first-hand: gyro noise density 0.014 °/s/√Hz; zero-rate offset ±1 °/s
+/// (offset cancellation off); gyro offset drift (TCO) ±0.015 °/s/K;
+/// accelerometer noise density 160 µg/√Hz on x and y and 190 µg/√Hz on z;
+/// zero-g offset ±20 mg; accelerometer TCO < 0.2 mg/K. The sources agree that
+/// the data sheet gives **no bias-instability (Allan) figure** for either
+/// sensor, so both `*_bias_instability_*` defaults are assumptions.
 pub mod defaults {
     /// Cruise speed of a small indoor drone inspecting racks (issue 13's example).
     pub const SPEED_M_S: f64 = 0.5;
@@ -24,25 +33,31 @@ pub mod defaults {
     /// Camera frame rate: a low-cost drone's vision stream processed on board.
     /// One frame per step; a step never lasts less than one frame period.
     pub const CAMERA_HZ: f64 = 10.0;
-    /// IMU output rate: 200 Hz, one of the BMI088's output data rates (gyroscope
-    /// 100–2000 Hz, data sheet table 1).
+    /// IMU output rate: 200 Hz, one of the BMI088 gyroscope's output data
+    /// rates (100–2000 Hz).
     pub const IMU_RATE_HZ: f64 = 200.0;
-    /// BMI088 gyroscope output noise density: 0.014 °/s/√Hz (data sheet table 1).
+    /// BMI088 gyroscope noise density: 0.014 °/s/√Hz (data sheet rev. 1.9, table 5).
     pub const GYRO_NOISE_DPS_RTHZ: f64 = 0.014;
-    /// BMI088 gyroscope bias stability: 2 °/h (data sheet table 1), modelled as
-    /// a random walk whose 1σ growth over [`BIAS_WALK_HORIZON_S`] equals it.
+    /// Gyroscope bias instability: **an assumption** — the BMI088 data sheet
+    /// gives none; 2 °/h is a typical in-run bias stability of consumer MEMS
+    /// gyroscopes of its class (not checked against any one data sheet).
+    /// Modelled as a random walk whose 1σ growth over
+    /// [`BIAS_WALK_HORIZON_S`] equals it.
     pub const GYRO_BIAS_INSTABILITY_DPH: f64 = 2.0;
-    /// BMI088 gyroscope zero-rate offset: ±1 °/s (data sheet table 1), used as
-    /// the 1σ of the turn-on bias drawn once per flight.
+    /// BMI088 gyroscope zero-rate offset: ±1 °/s (data sheet rev. 1.9,
+    /// table 5, offset cancellation off), used as the 1σ of the turn-on bias
+    /// drawn once per flight.
     pub const GYRO_TURN_ON_BIAS_DPS: f64 = 1.0;
-    /// BMI088 accelerometer output noise density: 175 µg/√Hz (data sheet table 2, ±3 g range).
+    /// Accelerometer noise density: 175 µg/√Hz, **an isotropic stand-in**
+    /// for the BMI088's 160 µg/√Hz on x and y and 190 µg/√Hz on z (data sheet
+    /// rev. 1.9, table 4; the model has one density for all three axes).
     pub const ACCEL_NOISE_UG_RTHZ: f64 = 175.0;
-    /// Accelerometer bias instability: the BMI088 data sheet gives none; 40 µg
-    /// is a typical consumer-MEMS Allan minimum (an assumption, stated as such),
+    /// Accelerometer bias instability: **an assumption** — the BMI088 data
+    /// sheet gives none; 40 µg is a typical consumer-MEMS Allan minimum,
     /// modelled as a random walk like the gyroscope's.
     pub const ACCEL_BIAS_INSTABILITY_UG: f64 = 40.0;
-    /// BMI088 accelerometer zero-g offset: ±20 mg (data sheet table 2), used as
-    /// the 1σ of the turn-on bias drawn once per flight.
+    /// BMI088 accelerometer zero-g offset: ±20 mg (data sheet rev. 1.9,
+    /// table 4), used as the 1σ of the turn-on bias drawn once per flight.
     pub const ACCEL_TURN_ON_BIAS_MG: f64 = 20.0;
     /// Standard gravity (CGPM 1901): 9.80665 m/s², acting along −z of the world.
     pub const GRAVITY_M_S2: f64 = 9.80665;
