@@ -102,3 +102,26 @@ fn the_summary_has_per_axis_errors_and_the_pnp_covariance_is_calibrated() {
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("this model 4.00 /"), "the training mean NEES is 4 by construction:\n{md}");
 }
+
+#[test]
+fn the_static_alignment_slows_the_drift_in_gaps_and_dead_reckoning() {
+    // Without the alignment (`alignment_s: 0`) the filter starts its biases at
+    // zero with the ±1 °/s turn-on spread; with it, at the measured biases.
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("with.yaml"), SMALL).unwrap();
+    std::fs::write(tmp.path().join("without.yaml"), SMALL.replace("  gaps_s: [1, 2]\n", "  gaps_s: [1, 2]\n  alignment_s: 0\n")).unwrap();
+    let mut got = Vec::new();
+    for f in ["with.yaml", "without.yaml"] {
+        let out = run_in(tmp.path(), &["-q", "track", f, "--results", &format!("out-{f}")]);
+        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        let dir = tmp.path().join(format!("out-{f}")).join("tracking");
+        let s = Csv::parse(&std::fs::read_to_string(dir.join("summary.csv")).unwrap());
+        let g = Csv::parse(&std::fs::read_to_string(dir.join("gaps.csv")).unwrap());
+        let imu = (0..s.rows.len()).find(|&r| s.get(r, "fix_source") == "pnp" && s.get(r, "method") == "imu").unwrap();
+        let gap2 = (0..g.rows.len()).find(|&r| g.get(r, "fix_source") == "pnp" && g.get(r, "method") == "fused" && g.get(r, "gap_s") == "2").unwrap();
+        got.push((s.get(imu, "median_m").parse::<f64>().unwrap(), g.get(gap2, "median_m").parse::<f64>().unwrap()));
+    }
+    let ((imu_with, gap_with), (imu_without, gap_without)) = (got[0], got[1]);
+    assert!(imu_with < 0.8 * imu_without, "dead reckoning median {imu_with} with vs {imu_without} without");
+    assert!(gap_with < 0.9 * gap_without, "2 s gap fused median {gap_with} with vs {gap_without} without");
+}
