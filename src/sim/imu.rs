@@ -18,12 +18,22 @@
 //!
 //! Noise: white noise of density σ_ωn, σ_an (so σ/√Δt per sample), bias random
 //! walks and turn-on biases ω_b(0), a_b(0) drawn once per flight from N(0, σ²)
-//! — the figures of `sim::settings::motion` (BMI088 defaults). At rest and
+//! — the figures of `sim::settings::motion` (BMI088 defaults; which are
+//! data-sheet values and which are assumptions is said there). At rest and
 //! level the accelerometer reads +9.80665 m/s² on z, as a real one does.
 //!
 //! Seeds: flight `i`'s IMU draws only from the stream it is handed (the caller
 //! names it `sim/imu/{i}`), turn-on biases first, then per sample the gyro
 //! noise, accel noise, gyro walk and accel walk (x, y, z each).
+//!
+//! Static alignment ([`static_alignment`]): before a flight the drone rests
+//! for a few seconds and averages its IMU — the gyro bias (all three axes) and
+//! the accelerometer's z bias (|a_m| − g; at rest and level to within a
+//! degree the tilt's share, g(1 − cos θ), is below 0.2 mg) are estimated, as
+//! PX4 and ArduPilot calibrate the gyro at boot. The horizontal accelerometer
+//! biases are not: at rest they cannot be told from a tilt. The mean of N
+//! white-noise samples is drawn directly (it is Gaussian with σ_n/√T); it has
+//! its own stream (`sim/imu/{i}/align`), so the flight's record is unchanged.
 //!
 //! Must not: read files or know the filter.
 
@@ -108,6 +118,31 @@ pub fn simulate_imu_with(traj: &Trajectory, dt: f64, g: f64, noise: &ImuNoise, r
     rec
 }
 
+/// What a static alignment measured: bias estimates and their 1σ (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    pub gyro_bias: Vec3,
+    pub gyro_sigma: f64,
+    /// Only z is measured; x and y are zero (not observable at rest).
+    pub accel_bias_z: f64,
+    pub accel_sigma_z: f64,
+}
+
+/// The static alignment of `seconds` at rest before the record starts: the
+/// true turn-on biases of `rec` (its first sample's) plus the averaging noise
+/// of `seconds` of white noise, drawn from `rng` (gyro x, y, z, then accel z).
+/// `None` for an empty record or a non-positive duration.
+pub fn static_alignment(rec: &ImuRecord, noise: &ImuNoise, seconds: f64, rng: &mut StreamRng) -> Option<Alignment> {
+    let (gb, ab) = (rec.gyro_bias.first()?, rec.accel_bias.first()?);
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return None;
+    }
+    let (sg, sa) = (noise.gyro_noise / seconds.sqrt(), noise.accel_noise / seconds.sqrt());
+    let n = normal3(rng);
+    let nz = rng::normal(rng);
+    Some(Alignment { gyro_bias: gb + sg * n, gyro_sigma: sg, accel_bias_z: ab.z + sa * nz, accel_sigma_z: sa })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,6 +185,29 @@ mod tests {
         // Seeded: the same stream gives the same record.
         let a = simulate_imu(&hover(3), &cfg, &mut SeedTree::new(3).stream("imu/0"));
         assert_eq!(a, simulate_imu(&hover(3), &cfg, &mut SeedTree::new(3).stream("imu/0")));
+    }
+
+    #[test]
+    fn a_static_alignment_measures_the_turn_on_biases_to_the_averaging_noise() {
+        let cfg = ImuConfig::default();
+        let n = cfg.noise();
+        let (mut eg, mut ea) = (Vec::new(), Vec::new());
+        for i in 0..300 {
+            let rec = simulate_imu(&hover(2), &cfg, &mut SeedTree::new(4).stream(&format!("imu/{i}")));
+            let a = static_alignment(&rec, &n, 10.0, &mut SeedTree::new(4).stream(&format!("imu/{i}/align"))).unwrap();
+            assert!((a.gyro_sigma - n.gyro_noise / 10f64.sqrt()).abs() < 1e-15 && (a.accel_sigma_z - n.accel_noise / 10f64.sqrt()).abs() < 1e-15);
+            eg.push((a.gyro_bias - rec.gyro_bias[0]).x / a.gyro_sigma);
+            ea.push((a.accel_bias_z - rec.accel_bias[0].z) / a.accel_sigma_z);
+        }
+        // The errors are the stated 1σ (normalised spread near 1), far below the turn-on spread.
+        let sd = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        assert!((sd(&eg) - 1.0).abs() < 0.15 && (sd(&ea) - 1.0).abs() < 0.15, "{} {}", sd(&eg), sd(&ea));
+        assert!(n.gyro_noise / 10f64.sqrt() < 0.01 * n.gyro_turn_on);
+        // No alignment for no time, or for an empty record.
+        let rec = simulate_imu(&hover(2), &cfg, &mut SeedTree::new(4).stream("imu/x"));
+        assert!(static_alignment(&rec, &n, 0.0, &mut SeedTree::new(4).stream("a")).is_none());
+        let empty = ImuRecord { samples: vec![], gyro_bias: vec![], accel_bias: vec![] };
+        assert!(static_alignment(&empty, &n, 10.0, &mut SeedTree::new(4).stream("a")).is_none());
     }
 
     #[test]
