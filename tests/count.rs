@@ -46,3 +46,76 @@ fn a_bad_inventory_is_refused_and_writes_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("missing.png"));
 }
+
+/// A one-rack flight with a small counting camera: 2 frames of rack 22 from
+/// 1.5 m, a 60° lens at 2000 × 1500 px, 1.5 m up (the marker at the rack's top
+/// in view): the top level's labels are read in both frames.
+const FLIGHT: &str = "name: fl\nseed: 2023\nworld:\n  island_faces: y\ncount:\n  mode: flight\n  height_m: 1.5\n  camera:\n    resolution_px: [2000, 1500]\n    hfov_deg: 60\n  flight:\n    spacing_m: 0.75\n    range_m: 2.5\n";
+
+fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for name in ["stock.csv", "sightings.csv", "frames.csv", "compartments.csv", "report.md", "plots/route.svg"] {
+        out.push((name.to_string(), std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))));
+    }
+    let mut run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    assert!(run["flight_seconds"].as_f64().is_some_and(|s| s >= 0.0));
+    run["flight_seconds"] = serde_json::Value::Null;
+    out.push(("run.json".into(), run.to_string().into_bytes()));
+    out
+}
+
+#[test]
+fn a_flight_lists_each_label_once_at_its_place_and_reruns_byte_identical() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("fl.yaml"), FLIGHT).unwrap();
+    let out = run_in(tmp.path(), &["-q", "--threads", "2", "count", "fl.yaml", "--racks", "22", "--results", "a"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let dir = tmp.path().join("a/fl");
+    let stock = Csv::read(&dir.join("stock.csv"));
+    assert_eq!(
+        stock.header,
+        ["text", "rack", "bay", "level", "first_frame", "best_frame", "sightings", "places", "true_rack", "true_bay", "true_level", "correct"]
+    );
+    let sightings = Csv::read(&dir.join("sightings.csv"));
+    assert_eq!(sightings.header, ["frame", "rack", "bay", "level", "text", "true_text", "x_px", "y_px", "area_px"]);
+    let frames = Csv::read(&dir.join("frames.csv"));
+    assert_eq!(frames.rows.len(), 2, "two frames, one rack each");
+    assert!(!stock.rows.is_empty());
+    for r in 0..sightings.rows.len() {
+        assert_eq!(sightings.get(r, "text"), sightings.get(r, "true_text"), "no wrong read");
+    }
+    // Deduplication: a text decoded in both frames is one stock-list entry.
+    let texts: Vec<&str> = (0..stock.rows.len()).map(|r| stock.get(r, "text")).collect();
+    let mut unique = texts.clone();
+    unique.dedup();
+    assert_eq!(texts, unique, "each text once, sorted");
+    let twice = (0..stock.rows.len()).find(|&r| stock.get(r, "sightings") == "2").expect("a label read in both frames");
+    let t = stock.get(twice, "text");
+    let frames_of_t: Vec<&str> = (0..sightings.rows.len()).filter(|&r| sightings.get(r, "text") == t).map(|r| sightings.get(r, "frame")).collect();
+    assert_eq!(frames_of_t, ["0", "1"]);
+    // Every entry here is right: its rack and compartment are its box's.
+    for r in 0..stock.rows.len() {
+        assert_eq!(stock.get(r, "correct"), "1", "{}", stock.get(r, "text"));
+        assert_eq!(
+            (stock.get(r, "rack"), stock.get(r, "bay"), stock.get(r, "level")),
+            (stock.get(r, "true_rack"), stock.get(r, "true_bay"), stock.get(r, "true_level"))
+        );
+    }
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["stock"]["entries"].as_u64(), Some(stock.rows.len() as u64));
+    assert_eq!(run["stock"]["wrong_reads"].as_u64(), Some(0));
+    assert_eq!(run["stock"]["true_boxes"].as_u64(), Some(11), "rack 22's boxes");
+    let recall = run["stock"]["recall"].as_f64().unwrap();
+    assert!((recall - stock.rows.len() as f64 / 11.0).abs() < 1e-12);
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("vfmbench count fl.yaml --racks 22") && report.contains("plots/route.svg"), "{report}");
+    // Rerun with one thread: the same bytes (run.json but its time).
+    let out = run_in(tmp.path(), &["-q", "--threads", "1", "count", "fl.yaml", "--racks", "22", "--results", "b"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(files_of(&dir), files_of(&tmp.path().join("b/fl")));
+    // Survey-only options are refused in flight mode, and nothing is written.
+    let out = run_in(tmp.path(), &["-q", "count", "fl.yaml", "--figure6", "22", "--results", "c"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--figure6 applies to count.mode: survey"), "{}", text(&out.stderr));
+    assert!(!tmp.path().join("c").exists());
+}

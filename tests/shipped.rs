@@ -33,6 +33,16 @@ fn every_shipped_experiment_validates() {
 }
 
 #[test]
+fn the_shipped_flight_flies_the_surveys_world_with_the_surveys_camera() {
+    let survey = config::inventory::load(&root().join("experiments/inventory.yaml")).unwrap();
+    let flight = config::inventory::load(&root().join("experiments/inventory_flight.yaml")).unwrap();
+    assert_eq!((flight.world, flight.seed), (survey.world, survey.seed), "the same warehouse and boxes");
+    assert_eq!(flight.count.mode, "flight");
+    assert_eq!((flight.count.standoff_m, flight.count.height_m, flight.count.camera), (survey.count.standoff_m, survey.count.height_m, survey.count.camera));
+    assert!(flight.count.flight.is_some() && flight.count.grid.racks.is_empty());
+}
+
+#[test]
 fn the_shipped_inventory_is_the_count_defaults_on_the_paper_world() {
     let inv = config::inventory::load(&root().join("experiments/inventory.yaml")).unwrap();
     assert_eq!(inv.count, vfmbench::count::settings::CountConfig::default());

@@ -26,13 +26,15 @@ use super::shared::{bar, resolve_experiment};
 pub struct Args {
     /// Inventory YAML (e.g. experiments/inventory.yaml), or a bare name looked up in experiments/.
     file: String,
-    /// Write the Figure 6 panels (a)–(h) of this rack (marker id) into figure6/.
-    #[arg(long, value_name = "RACK", default_value_t = 0)]
-    figure6: usize,
+    /// Write the Figure 6 panels (a)–(h) of this rack (marker id) into figure6/
+    /// (survey mode; default 0).
+    #[arg(long, value_name = "RACK")]
+    figure6: Option<usize>,
     /// Results root: the run writes DIR/<name>/.
     #[arg(long, value_name = "DIR", default_value = "results")]
     results: PathBuf,
-    /// Survey only these racks (comma-separated marker ids); default all.
+    /// Survey (or, in flight mode, fly past and count) only these racks
+    /// (comma-separated marker ids); default all.
     #[arg(long, value_name = "IDS", value_delimiter = ',')]
     racks: Option<Vec<usize>>,
 }
@@ -43,7 +45,7 @@ fn png(img: &image::DynamicImage) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-fn csv_bytes<T: serde::Serialize>(rows: &[T], header: &[&str]) -> Result<Vec<u8>> {
+pub(super) fn csv_bytes<T: serde::Serialize>(rows: &[T], header: &[&str]) -> Result<Vec<u8>> {
     let mut w = csv::WriterBuilder::new().has_headers(!rows.is_empty()).from_writer(Vec::new());
     if rows.is_empty() {
         w.write_record(header)?;
@@ -82,19 +84,26 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     let path = resolve_experiment(&a.file)?;
     let inv = inventory::load(&path)?;
     let n_racks = crate::sim::world::marker_count(&inv.world);
-    if a.figure6 >= n_racks {
-        bail!("--figure6 {} is not a rack: the racks are 0–{}", a.figure6, n_racks - 1);
-    }
     let racks: Vec<usize> = a.racks.clone().unwrap_or_else(|| (0..n_racks).collect());
     if racks.is_empty() || racks.iter().any(|&r| r >= n_racks) {
         bail!("--racks must list rack ids in 0–{}", n_racks - 1);
+    }
+    if inv.count.mode == "flight" {
+        if a.figure6.is_some() {
+            bail!("--figure6 applies to count.mode: survey; {} sets count.mode: flight", path.display());
+        }
+        return super::count_flight::run(&inv, &path, &a.file, &racks, a.racks.is_some(), &a.results, quiet);
+    }
+    let figure6 = a.figure6.unwrap_or(0);
+    if figure6 >= n_racks {
+        bail!("--figure6 {} is not a rack: the racks are 0–{}", figure6, n_racks - 1);
     }
     let world = build_world(inv.seed, &inv.world).context("building the world")?;
     let t0 = Instant::now();
     let g = &inv.count.grid;
     let grid_frames = if g.racks.is_empty() { 0 } else { g.racks.len() * g.resolutions_px.len() * g.standoffs_m.len() };
     let pb = bar((racks.len() + grid_frames) as u64, quiet, "count");
-    let frames = survey(&world, &inv.world, &inv.count, &racks, Some(a.figure6), &|| pb.inc(1));
+    let frames = survey(&world, &inv.world, &inv.count, &racks, Some(figure6), &|| pb.inc(1));
     let secs = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let grid = run_grid(&world, &inv.world, &inv.count, &|| pb.inc(1));
@@ -157,8 +166,8 @@ pub fn run(a: Args, quiet: bool) -> Result<ExitCode> {
     files.push(("run.json".into(), (serde_json::to_string_pretty(&run)? + "\n").into_bytes()));
     let file_name = path.file_name().map_or_else(|| a.file.clone(), |f| f.to_string_lossy().into_owned());
     let racks_arg = a.racks.as_ref().map_or(String::new(), |r| format!(" --racks {}", r.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")));
-    let command = format!("vfmbench count {file_name} --figure6 {}{racks_arg}", a.figure6);
-    files.push(("report.md".into(), report(&inv, &command, &counts, &summary, &lsum, &not_found, a.figure6, secs, &grid).into_bytes()));
+    let command = format!("vfmbench count {file_name} --figure6 {figure6}{racks_arg}");
+    files.push(("report.md".into(), report(&inv, &command, &counts, &summary, &lsum, &not_found, figure6, secs, &grid).into_bytes()));
     let dir = a.results.join(&inv.name);
     write_dir_atomic(&dir, &files).with_context(|| format!("writing {}", dir.display()))?;
     say!("{}: {} racks, labels read {}/{} ({} wrong)", dir.display(), frames.len(), lsum.read_right, lsum.in_view, lsum.wrong_reads);

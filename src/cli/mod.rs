@@ -34,6 +34,7 @@ macro_rules! warn {
 }
 
 mod count;
+mod count_flight;
 mod detect;
 mod experiment;
 mod footage;

@@ -80,6 +80,24 @@ pub fn parse(src: &str, file: &Path) -> Result<Inventory, ConfigError> {
         let p = raw.count.as_ref().and_then(|c| c.height_m.as_ref()).map_or(Pos::UNKNOWN, pos_of);
         return Err(ck.invalid("count.height_m", p, count.height_m, format!("must be below the hall height {} m", world.hall_m[2])));
     }
+    if let Some(f) = &count.flight {
+        let frames = crate::sim::world::marker_count(&world).saturating_mul(crate::count::flight::pass_offsets(world.rack_width_m, f.spacing_m).len());
+        if frames > crate::count::settings::MAX_FLIGHT_FRAMES {
+            let p = raw.count.as_ref().and_then(|c| c.flight.as_ref()).and_then(|f| f.value.spacing_m.as_ref()).map_or(Pos::UNKNOWN, pos_of);
+            return Err(ck.invalid(
+                "count.flight.spacing_m",
+                p,
+                f.spacing_m,
+                format!(
+                    "gives {frames} frames ({} racks of {} m); the flight may take at most {} frames, so use a spacing of at least {:.3} m",
+                    crate::sim::world::marker_count(&world),
+                    world.rack_width_m,
+                    crate::count::settings::MAX_FLIGHT_FRAMES,
+                    world.rack_width_m / (crate::count::settings::MAX_FLIGHT_FRAMES / crate::sim::world::marker_count(&world)) as f64
+                ),
+            ));
+        }
+    }
     Ok(Inventory { name, description, seed, world, count })
 }
 
@@ -97,7 +115,7 @@ mod tests {
         let inv = parse("name: inv\n", Path::new("inv.yaml")).unwrap();
         assert_eq!(inv.count, CountConfig::default());
         assert_eq!(inv.world.label_size_m, [0.05, 0.025]);
-        rejects("count:\n  mode: flight\n", "count.mode", "survey");
+        rejects("count:\n  mode: fly\n", "count.mode", "survey, flight");
         rejects("count:\n  standoff_m: 0.0\n", "count.standoff_m", "(0.1, 20]");
         rejects("count:\n  height_m: .nan\n", "count.height_m", "finite");
         rejects("count:\n  height_m: 6.0\n", "count.height_m", "below the hall height");
@@ -124,6 +142,25 @@ mod tests {
         assert!(off.count.grid.racks.is_empty(), "an empty rack list turns the grid off");
         assert_eq!(off.count.grid.resolutions_px, CountConfig::default().grid.resolutions_px);
         rejects("name: \"a b\"\n", "name", "");
+        // Flight mode's keys.
+        let f = parse("name: inv\ncount:\n  mode: flight\n", Path::new("inv.yaml")).unwrap();
+        assert_eq!(f.count.flight, Some(crate::count::settings::CountFlight::default()));
+        assert!(f.count.grid.racks.is_empty(), "no grid in flight mode");
+        let f = parse("name: inv\ncount:\n  mode: flight\n  flight:\n    spacing_m: 0.75\n    range_m: 2.5\n", Path::new("inv.yaml")).unwrap();
+        assert_eq!(f.count.flight, Some(crate::count::settings::CountFlight { spacing_m: 0.75, range_m: 2.5 }));
+        rejects("count:\n  mode: flight\n  flight:\n    spacing_m: 0.01\n", "count.flight.spacing_m", "[0.05, 10]");
+        rejects("count:\n  mode: flight\n  flight:\n    spacing_m: .nan\n", "count.flight.spacing_m", "finite");
+        rejects("count:\n  mode: flight\n  flight:\n    spacing_m: 11\n", "count.flight.spacing_m", "[0.05, 10]");
+        rejects("count:\n  mode: flight\n  flight:\n    range_m: 0.4\n", "count.flight.range_m", "[0.5, 50]");
+        rejects("count:\n  mode: flight\n  flight:\n    range_m: .inf\n", "count.flight.range_m", "finite");
+        rejects("count:\n  mode: flight\n  flight:\n    step: 1\n", "step", "");
+        rejects("count:\n  flight:\n    spacing_m: 0.5\n", "count.flight", "count.mode: flight only");
+        rejects("count:\n  mode: flight\n  grid:\n    racks: [5]\n", "count.grid", "count.mode: survey only");
+        rejects(
+            "world:\n  rack_width_m: 2.0\n  hall_m: [20, 30, 5]\ncount:\n  mode: flight\n  flight:\n    spacing_m: 0.05\n",
+            "count.flight.spacing_m",
+            "at most 1000 frames",
+        );
         rejects("seed: -1\n", "seed", "2^64 - 1");
     }
 }

@@ -16,6 +16,7 @@
 //! numbers.
 
 pub mod blobs;
+pub mod flight;
 pub mod grid;
 pub mod homography;
 pub mod labels;

@@ -2,7 +2,10 @@
 //! Per compartment, the true box count beside each counter's count; per decoded
 //! label, the id printed on the box whose label lies there; and the summary
 //! figures of the report (exact-compartment rate, MAE, total stock error,
-//! occupancy precision and recall, label read rate, wrong reads).
+//! occupancy precision and recall, label read rate, wrong reads); and for a
+//! flight (`flight`), the stock list beside the true boxes: per entry whether
+//! the id and the place are right, stock-list precision and recall, "read but
+//! misplaced", and wrong reads counted over every sighting.
 //!
 //! Must not: count (it compares what the counter reported with the truth it is given).
 
@@ -171,6 +174,156 @@ pub fn summarise_labels(rows: &[LabelRow], in_view: &[String]) -> LabelSummary {
     }
 }
 
+/// A true box: its printed id and where it stands (ground truth).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrueBox {
+    pub text: String,
+    pub rack: usize,
+    pub bay: usize,
+    pub level: usize,
+}
+
+/// One row of `stock.csv`: a stock-list entry beside the box that carries its id.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StockRow {
+    pub text: String,
+    pub rack: usize,
+    /// Empty when the label lay on the rack face but in no compartment.
+    pub bay: Option<usize>,
+    pub level: Option<usize>,
+    pub first_frame: usize,
+    pub best_frame: usize,
+    pub sightings: usize,
+    /// Distinct (rack, compartment) places its sightings gave.
+    pub places: usize,
+    /// The box carrying this id; empty if no box does (a wrong read).
+    pub true_rack: Option<usize>,
+    pub true_bay: Option<usize>,
+    pub true_level: Option<usize>,
+    /// 1 = the id is a box's and the listed rack and compartment are that box's.
+    pub correct: u8,
+}
+
+/// Rows of `stock.csv`, in the stock list's order.
+pub fn stock_rows(entries: &[super::flight::StockEntry], boxes: &[TrueBox]) -> Vec<StockRow> {
+    let by_text: std::collections::BTreeMap<&str, &TrueBox> = boxes.iter().map(|b| (b.text.as_str(), b)).collect();
+    entries
+        .iter()
+        .map(|e| {
+            let t = by_text.get(e.text.as_str());
+            let correct = t.is_some_and(|t| t.rack == e.rack && e.compartment == Some((t.bay, t.level)));
+            StockRow {
+                text: e.text.clone(),
+                rack: e.rack,
+                bay: e.compartment.map(|c| c.0),
+                level: e.compartment.map(|c| c.1),
+                first_frame: e.first_shot,
+                best_frame: e.best_shot,
+                sightings: e.sightings,
+                places: e.places,
+                true_rack: t.map(|t| t.rack),
+                true_bay: t.map(|t| t.bay),
+                true_level: t.map(|t| t.level),
+                correct: u8::from(correct),
+            }
+        })
+        .collect()
+}
+
+/// Sightings whose text is not the id printed on the label lying at the decoded
+/// centre (`truth`: the labels in view of that sighting's frame). Must be 0.
+pub fn wrong_sightings(sightings: &[super::flight::Sighting], truth: &[TrueLabel]) -> usize {
+    sightings.iter().filter(|s| truth.iter().find(|t| inside(&t.corners, s.center)).is_none_or(|t| t.text != s.text)).count()
+}
+
+/// The stock list's figures against the true boxes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StockSummary {
+    pub true_boxes: usize,
+    pub entries: usize,
+    /// Entries with a box's id at that box's rack and compartment.
+    pub correct: usize,
+    /// Entries with a box's id at another place (read but misplaced).
+    pub misplaced: usize,
+    /// Entries whose text is no box's id.
+    pub unknown_ids: usize,
+    /// correct / entries (NaN with no entries).
+    pub precision: f64,
+    /// correct / true boxes (NaN with none).
+    pub recall: f64,
+    /// (correct + misplaced) / true boxes: read at all.
+    pub read_recall: f64,
+    pub sightings: usize,
+    /// Sightings whose text is not the label's at that place (must be 0).
+    pub wrong_reads: usize,
+    /// Entries whose sightings gave more than one place, and how many of those the
+    /// largest-label rule placed right.
+    pub disagreements: usize,
+    pub disagreements_right: usize,
+    /// True boxes whose label was fully in view (facing the camera, inside the
+    /// image, not hidden) in a frame that counted its rack, and of the boxes not
+    /// listed at all, how many never were.
+    pub in_view_counted: usize,
+    pub missed_never_in_view: usize,
+}
+
+/// Summary of `rows` (for `true_boxes` boxes); `in_view`: the ids truly in view
+/// in a frame that counted their rack; `wrong_reads` and `sightings` over all frames.
+pub fn summarise_stock(rows: &[StockRow], boxes: &[TrueBox], in_view: &[String], sightings: usize, wrong_reads: usize) -> StockSummary {
+    let ratio = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
+    let correct = rows.iter().filter(|r| r.correct == 1).count();
+    let known = rows.iter().filter(|r| r.true_rack.is_some()).count();
+    let listed: std::collections::BTreeSet<&str> = rows.iter().filter(|r| r.true_rack.is_some()).map(|r| r.text.as_str()).collect();
+    let seen: std::collections::BTreeSet<&str> = in_view.iter().map(String::as_str).collect();
+    let in_view_counted = boxes.iter().filter(|b| seen.contains(b.text.as_str())).count();
+    let missed_never_in_view = boxes.iter().filter(|b| !listed.contains(b.text.as_str()) && !seen.contains(b.text.as_str())).count();
+    let dis: Vec<&StockRow> = rows.iter().filter(|r| r.places > 1).collect();
+    StockSummary {
+        true_boxes: boxes.len(),
+        entries: rows.len(),
+        correct,
+        misplaced: known - correct,
+        unknown_ids: rows.len() - known,
+        precision: ratio(correct, rows.len()),
+        recall: ratio(correct, boxes.len()),
+        read_recall: ratio(known, boxes.len()),
+        sightings,
+        wrong_reads,
+        disagreements: dis.len(),
+        disagreements_right: dis.iter().filter(|r| r.correct == 1).count(),
+        in_view_counted,
+        missed_never_in_view,
+    }
+}
+
+/// One compartment's row of the flight's `compartments.csv`: true boxes beside
+/// the stock list's entries placed there, and how many of those are right.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StockCompartmentRow {
+    pub rack: usize,
+    pub bay: usize,
+    pub level: usize,
+    pub true_boxes: usize,
+    pub listed: usize,
+    pub listed_correct: usize,
+}
+
+/// `truth[rack][bay][level]` true counts (`Warehouse::box_counts`) beside the
+/// stock list's entries.
+pub fn stock_compartments(rows: &[StockRow], truth: &[Vec<Vec<usize>>]) -> Vec<StockCompartmentRow> {
+    let mut out = Vec::new();
+    for (rack, bays) in truth.iter().enumerate() {
+        for (bay, levels) in bays.iter().enumerate() {
+            for (level, &t) in levels.iter().enumerate() {
+                let here = rows.iter().filter(|r| r.rack == rack && r.bay == Some(bay) && r.level == Some(level));
+                let (listed, right) = here.fold((0, 0), |(n, k), r| (n + 1, k + usize::from(r.correct)));
+                out.push(StockCompartmentRow { rack, bay, level, true_boxes: t, listed, listed_correct: right });
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,5 +362,51 @@ mod tests {
         let s = summarise_labels(&rows, &["000000".to_string(), "000002".to_string()]);
         assert_eq!((s.read_right, s.wrong_reads), (1, 1));
         assert!((s.read_rate_pct - 50.0).abs() < 1e-12);
+    }
+
+    fn tb(text: &str, rack: usize, bay: usize, level: usize) -> TrueBox {
+        TrueBox { text: text.into(), rack, bay, level }
+    }
+
+    fn entry(text: &str, rack: usize, comp: Option<(usize, usize)>, places: usize) -> crate::count::flight::StockEntry {
+        crate::count::flight::StockEntry { text: text.into(), rack, compartment: comp, first_shot: 0, best_shot: 1, sightings: places, places }
+    }
+
+    #[test]
+    fn stock_list_precision_and_recall_on_a_hand_made_list() {
+        // Five true boxes; the list has 3 right, 1 misplaced (right id, wrong
+        // bay), 1 unknown id; 1 box is not listed.
+        let boxes = [tb("000000", 0, 0, 0), tb("000100", 0, 0, 1), tb("001000", 0, 1, 0), tb("011000", 1, 1, 0), tb("012100", 1, 2, 1)];
+        let entries = [
+            entry("000000", 0, Some((0, 0)), 1),
+            entry("000100", 0, Some((0, 1)), 2),
+            entry("001000", 0, Some((2, 0)), 2),
+            entry("011000", 1, Some((1, 0)), 1),
+            entry("999999", 1, Some((1, 0)), 1),
+        ];
+        let rows = stock_rows(&entries, &boxes);
+        assert_eq!(rows.iter().map(|r| r.correct).collect::<Vec<_>>(), [1, 1, 0, 1, 0]);
+        assert_eq!((rows[2].true_bay, rows[4].true_rack), (Some(1), None));
+        let in_view = ["000000".to_string(), "000100".into(), "001000".into(), "011000".into()];
+        let s = summarise_stock(&rows, &boxes, &in_view, 9, 0);
+        assert_eq!((s.entries, s.correct, s.misplaced, s.unknown_ids), (5, 3, 1, 1));
+        assert!((s.precision - 3.0 / 5.0).abs() < 1e-12 && (s.recall - 3.0 / 5.0).abs() < 1e-12 && (s.read_recall - 4.0 / 5.0).abs() < 1e-12);
+        assert_eq!((s.disagreements, s.disagreements_right), (2, 1));
+        assert_eq!((s.in_view_counted, s.missed_never_in_view), (4, 1));
+        // Per compartment: rack 0 bay 2 level 0 holds no box but one (wrong) entry.
+        let truth = vec![vec![vec![1, 1], vec![1, 0], vec![0, 0]], vec![vec![0, 0], vec![1, 0], vec![0, 1]]];
+        let c = stock_compartments(&rows, &truth);
+        assert_eq!(c.len(), 12);
+        let at = |r: usize, b: usize, l: usize| c.iter().find(|x| (x.rack, x.bay, x.level) == (r, b, l)).map(|x| (x.true_boxes, x.listed, x.listed_correct));
+        assert_eq!(at(0, 2, 0), Some((0, 1, 0)));
+        assert_eq!(at(1, 1, 0), Some((1, 2, 1)));
+        assert_eq!(at(1, 2, 1), Some((1, 0, 0)));
+        // A sighting whose text differs from the label at its centre is a wrong read.
+        let truth_labels = [TrueLabel { text: "000000".into(), corners: [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]] }];
+        let sight =
+            |text: &str, c: [f64; 2]| crate::count::flight::Sighting { shot: 0, rack: 0, compartment: None, text: text.into(), center: c, area_px: 1.0 };
+        assert_eq!(wrong_sightings(&[sight("000000", [5.0, 5.0])], &truth_labels), 0);
+        assert_eq!(wrong_sightings(&[sight("000001", [5.0, 5.0]), sight("000000", [50.0, 5.0])], &truth_labels), 2);
+        assert!(summarise_stock(&[], &[], &[], 0, 0).precision.is_nan());
     }
 }

@@ -11,6 +11,23 @@ use crate::check::{Bound, Checker, ConfigError, Interval, Sp};
 pub mod defaults {
     /// Survey: one frame per rack, from straight in front of its centre.
     pub const MODE: &str = "survey";
+    /// The modes: `survey` (one frame per rack) and `flight` (a route past every
+    /// rack face, frames every `count.flight.spacing_m`, a stock list from all of them).
+    pub const MODES: [&str; 2] = ["survey", "flight"];
+    /// Flight: largest frame spacing along each rack's pass. 0.75 m gives a
+    /// 1.5 m face two frames, 0.375 m either side of its centre: every label is
+    /// then read in one frame at least (measured: 303 of 303, most twice), and a
+    /// marker a neighbour hides from straight in front (rack 0's) is seen from
+    /// the other frame. Halving it doubles the frames (the run time) for no
+    /// label the default misses.
+    pub const FLIGHT_SPACING_M: f64 = 0.75;
+    /// Flight: racks whose marker is farther than this from the camera are not
+    /// counted in a frame. From every frame of a pass at the defaults, the passed
+    /// rack's marker is ≤ 1.98 m away and the neighbours' ≥ 2.1 m: 2 m counts the
+    /// rack being passed only (the neighbours' labels are read in their own
+    /// passes, more frontally), so each frame costs one count. At 12 MP a label
+    /// module is ≈ 2.4 px at 1.75 m: beyond ≈ 2 m reads fail anyway.
+    pub const FLIGHT_RANGE_M: f64 = 2.0;
     /// Stand-off from the rack face. The aisles between the wall racks and the ends
     /// of the centre island are 1.75 m wide in the paper layout; 1.5 m keeps the
     /// drone in them with 0.25 m to spare.
@@ -61,15 +78,44 @@ impl Default for CountGrid {
     }
 }
 
+/// The flight mode's route (`count.flight`, only with `count.mode: flight`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CountFlight {
+    /// Largest spacing of the frames along each rack's pass (m): a pass of a
+    /// `w`-wide face takes ⌈w / spacing⌉ frames, evenly spaced and centred.
+    pub spacing_m: f64,
+    /// Racks whose marker is farther than this from the camera are not counted.
+    pub range_m: f64,
+}
+
+impl Default for CountFlight {
+    fn default() -> Self {
+        CountFlight { spacing_m: defaults::FLIGHT_SPACING_M, range_m: defaults::FLIGHT_RANGE_M }
+    }
+}
+
+/// Bounds of `count.flight.spacing_m` (m): at least 5 cm (a 1.5 m face is then
+/// 30 frames), at most 10 m.
+pub const FLIGHT_SPACING_RANGE_M: [f64; 2] = [0.05, 10.0];
+/// Most frames a flight may take (racks × frames per pass): 1000, about an
+/// hour of rendering and counting at 12 MP on this project's 2-core machine.
+pub const MAX_FLIGHT_FRAMES: usize = 1000;
+/// Bounds of `count.flight.range_m` (m).
+pub const FLIGHT_RANGE_RANGE_M: [f64; 2] = [0.5, 50.0];
+
 /// How the counter surveys the warehouse.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CountConfig {
-    /// `survey`: one frame per rack (the only mode so far).
+    /// `survey`: one frame per rack; `flight`: a route past every rack face.
     pub mode: String,
     pub standoff_m: f64,
     pub height_m: f64,
     pub camera: CountCamera,
+    /// The survey's resolution × stand-off grid (survey mode; empty in flight mode).
     pub grid: CountGrid,
+    /// The flight's route settings (flight mode; `None` in survey mode).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight: Option<CountFlight>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -87,6 +133,7 @@ impl Default for CountConfig {
             height_m: d::HEIGHT_M,
             camera: CountCamera { resolution_px: d::RESOLUTION_PX, hfov_deg: d::HFOV_DEG },
             grid: CountGrid::default(),
+            flight: None,
         }
     }
 }
@@ -98,7 +145,15 @@ pub struct RawCount {
     pub standoff_m: Option<Sp<f64>>,
     pub height_m: Option<Sp<f64>>,
     pub camera: Option<RawCountCamera>,
-    pub grid: Option<RawCountGrid>,
+    pub grid: Option<Sp<RawCountGrid>>,
+    pub flight: Option<Sp<RawCountFlight>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCountFlight {
+    pub spacing_m: Option<Sp<f64>>,
+    pub range_m: Option<Sp<f64>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -124,7 +179,7 @@ pub fn check_count(raw: Option<&RawCount>, ck: &Checker) -> Result<CountConfig, 
     use defaults as d;
     let empty = RawCount::default();
     let r = raw.unwrap_or(&empty);
-    let mode = ck.choice("count.mode", &r.mode, d::MODE, &["survey"])?.to_string();
+    let mode = ck.choice("count.mode", &r.mode, d::MODE, &d::MODES)?.to_string();
     let standoff_m = ck.f64_in("count.standoff_m", &r.standoff_m, d::STANDOFF_M, Interval::new(Bound::Excl(0.1), Bound::Incl(20.0)))?;
     let height_m = ck.f64_in("count.height_m", &r.height_m, d::HEIGHT_M, Interval::new(Bound::Excl(0.0), Bound::Incl(50.0)))?;
     let cam = r.camera.as_ref();
@@ -140,8 +195,35 @@ pub fn check_count(raw: Option<&RawCount>, ck: &Checker) -> Result<CountConfig, 
         }
     }
     let hfov_deg = ck.f64_in("count.camera.hfov_deg", cam.map_or(&None, |c| &c.hfov_deg), d::HFOV_DEG, Interval::new(Bound::Excl(1.0), Bound::Excl(170.0)))?;
-    let grid = check_grid(r.grid.as_ref(), ck)?;
-    Ok(CountConfig { mode, standoff_m, height_m, camera: CountCamera { resolution_px: [res[0] as u32, res[1] as u32], hfov_deg }, grid })
+    let (grid, flight) = if mode == "flight" {
+        // The grid re-surveys racks one frame each: a survey's figure, not a flight's.
+        if let Some(g) = &r.grid {
+            return Err(ck.invalid("count.grid", crate::check::pos_of(g), "(a grid)", "applies to count.mode: survey only; remove it for count.mode: flight"));
+        }
+        (CountGrid { racks: Vec::new(), ..CountGrid::default() }, Some(check_flight(r.flight.as_ref().map(|f| &f.value), ck)?))
+    } else {
+        if let Some(f) = &r.flight {
+            return Err(ck.invalid(
+                "count.flight",
+                crate::check::pos_of(f),
+                "(flight settings)",
+                "applies to count.mode: flight only; set count.mode: flight or remove it",
+            ));
+        }
+        (check_grid(r.grid.as_ref().map(|g| &g.value), ck)?, None)
+    };
+    Ok(CountConfig { mode, standoff_m, height_m, camera: CountCamera { resolution_px: [res[0] as u32, res[1] as u32], hfov_deg }, grid, flight })
+}
+
+fn check_flight(raw: Option<&RawCountFlight>, ck: &Checker) -> Result<CountFlight, ConfigError> {
+    use defaults as d;
+    let empty = RawCountFlight::default();
+    let f = raw.unwrap_or(&empty);
+    let [lo, hi] = FLIGHT_SPACING_RANGE_M;
+    let spacing_m = ck.f64_in("count.flight.spacing_m", &f.spacing_m, d::FLIGHT_SPACING_M, Interval::closed(lo, hi))?;
+    let [lo, hi] = FLIGHT_RANGE_RANGE_M;
+    let range_m = ck.f64_in("count.flight.range_m", &f.range_m, d::FLIGHT_RANGE_M, Interval::closed(lo, hi))?;
+    Ok(CountFlight { spacing_m, range_m })
 }
 
 fn check_grid(raw: Option<&RawCountGrid>, ck: &Checker) -> Result<CountGrid, ConfigError> {

@@ -148,14 +148,15 @@ pub fn hide_occluded(world: &Warehouse, rack: usize, eye: &Pt3, geom: &RackGeome
     }
 }
 
-struct InView {
-    rack: usize,
-    label: TrueLabel,
+/// A label truly in view, and the rack it is on (ground truth, for scoring).
+pub struct InView {
+    pub rack: usize,
+    pub label: TrueLabel,
 }
 
 /// The labels facing the camera from `pose`, fully inside the image and not hidden
 /// by another rack (ground truth, for scoring).
-fn labels_in_view(world: &Warehouse, camera: &Camera, pose: &Pose) -> Vec<InView> {
+pub fn labels_in_view(world: &Warehouse, camera: &Camera, pose: &Pose) -> Vec<InView> {
     let cam = camera.pose(pose);
     let mut out = Vec::new();
     for b in &world.boxes {
