@@ -47,10 +47,11 @@ fn a_bad_inventory_is_refused_and_writes_nothing() {
     assert!(text(&out.stderr).contains("missing.png"));
 }
 
-/// A one-rack flight with a small counting camera: 2 frames of rack 22 from
-/// 1.5 m, a 60° lens at 2000 × 1500 px, 1.5 m up (the marker at the rack's top
-/// in view): the top level's labels are read in both frames.
-const FLIGHT: &str = "name: fl\nseed: 2023\nworld:\n  island_faces: y\ncount:\n  mode: flight\n  height_m: 1.5\n  camera:\n    resolution_px: [2000, 1500]\n    hfov_deg: 60\n  flight:\n    spacing_m: 0.75\n    range_m: 2.5\n";
+/// A one-rack flight with a small counting camera: 3 frames of rack 22 from
+/// 1.5 m (0.5 m apart), a 60° lens at 2000 × 1500 px, 1.5 m up: the first frame
+/// does not show the marker (the rack is not counted there); the other two read
+/// the top level's labels, some in both.
+const FLIGHT: &str = "name: fl\nseed: 2023\nworld:\n  island_faces: y\ncount:\n  mode: flight\n  height_m: 1.5\n  camera:\n    resolution_px: [2000, 1500]\n    hfov_deg: 60\n  flight:\n    spacing_m: 0.5\n    range_m: 2.5\n";
 
 fn files_of(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
@@ -79,7 +80,8 @@ fn a_flight_lists_each_label_once_at_its_place_and_reruns_byte_identical() {
     let sightings = Csv::read(&dir.join("sightings.csv"));
     assert_eq!(sightings.header, ["frame", "rack", "bay", "level", "text", "true_text", "x_px", "y_px", "area_px"]);
     let frames = Csv::read(&dir.join("frames.csv"));
-    assert_eq!(frames.rows.len(), 2, "two frames, one rack each");
+    assert_eq!(frames.rows.len(), 3, "three frames, one row each");
+    assert_eq!((0..3).map(|r| frames.get(r, "rack")).collect::<Vec<_>>(), ["", "22", "22"], "frame 0 counts no rack");
     assert!(!stock.rows.is_empty());
     for r in 0..sightings.rows.len() {
         assert_eq!(sightings.get(r, "text"), sightings.get(r, "true_text"), "no wrong read");
@@ -92,7 +94,7 @@ fn a_flight_lists_each_label_once_at_its_place_and_reruns_byte_identical() {
     let twice = (0..stock.rows.len()).find(|&r| stock.get(r, "sightings") == "2").expect("a label read in both frames");
     let t = stock.get(twice, "text");
     let frames_of_t: Vec<&str> = (0..sightings.rows.len()).filter(|&r| sightings.get(r, "text") == t).map(|r| sightings.get(r, "frame")).collect();
-    assert_eq!(frames_of_t, ["0", "1"]);
+    assert_eq!(frames_of_t, ["1", "2"]);
     // Every entry here is right: its rack and compartment are its box's.
     for r in 0..stock.rows.len() {
         assert_eq!(stock.get(r, "correct"), "1", "{}", stock.get(r, "text"));
