@@ -8,7 +8,7 @@
 //! run.json's `flight_seconds` is the same bytes on every run and thread count.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -151,7 +151,7 @@ fn frame_rows(shots: &[FlightShot], stock: &[StockRow], world: &Warehouse) -> Ve
 }
 
 /// Run flight mode. `racks`: the racks the route passes and the frames count.
-pub fn run(inv: &Inventory, path: &Path, file_arg: &str, racks: &[usize], racks_given: bool, results: &PathBuf, quiet: bool) -> Result<ExitCode> {
+pub fn run(inv: &Inventory, path: &Path, file_arg: &str, racks: &[usize], racks_given: bool, results: &Path, quiet: bool) -> Result<ExitCode> {
     let flight = inv.count.flight.clone().ok_or_else(|| anyhow!("count.mode: flight without flight settings"))?;
     let world = crate::count::survey::build_world(inv.seed, &inv.world).context("building the world")?;
     let route: Route = plan_route(&world, &inv.count, &flight, racks);
