@@ -4,6 +4,8 @@
 //! `results/<name>/` atomically: counts.csv, labels.csv, frames/, figure6/,
 //! run.json and report.md, and the resolution × stand-off grid (`count::grid`):
 //! grid.csv and plots/{read_rate,blob_accuracy}.svg (schema: README.md, "The product counter").
+//! An inventory file with `count.mode: flight` goes to `count_flight` instead
+//! (the stock list from one flight; `--figure6` is refused there).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
