@@ -2,7 +2,7 @@
 # the paper's warehouse (as experiments/paper.yaml builds it, same seed: the same
 # 303 boxes), each rack photographed once by the counting camera from straight
 # in front, both counters run, and their counts scored against the boxes.
-# Every key is at its default; notes/README-count.md gives each one's source.
+# Every key is at its default; README "The product counter" gives each one's source.
 name: inventory
 seed: 2023
 world:
