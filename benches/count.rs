@@ -1,7 +1,10 @@
 //! Time of the product counter per survey frame at the default counting camera
 //! (4000 × 3000, 90°, 1.5 m from the rack): the whole `count_rack` (marker,
 //! blob counter a–h and label counter), and its three parts on their own, to
-//! show where the time goes. The frame (rack 22 of the inventory world, seed
+//! show where the time goes (`marker` = `count::marker::find_marker`, `labels`
+//! = `labels::read_labels_rgb`, the grey conversion of the rack face included;
+//! `marker_full_res` = the full-frame grey and detection the counter used before,
+//! for comparison). The frame (rack 22 of the inventory world, seed
 //! 2023) is rendered outside the timed closures. `two_frames_par` counts two
 //! racks' frames at once over rayon's pool (the machine's throughput on 2 cores).
 //!
@@ -12,7 +15,7 @@ use rayon::prelude::*;
 
 use vfmbench::count::settings::CountConfig;
 use vfmbench::count::survey::{build_world, counting_camera, survey_pose};
-use vfmbench::count::{blobs, count_rack, labels, CountParams, Homography, RackGeometry, RackOutcome};
+use vfmbench::count::{blobs, count_rack, labels, marker, CountParams, Homography, RackGeometry, RackOutcome};
 use vfmbench::observe::aruco::{to_gray, Detector, DetectorParams};
 use vfmbench::observe::render::{RenderOptions, Renderer};
 use vfmbench::rng::SeedTree;
@@ -31,7 +34,6 @@ fn bench(c: &mut Criterion) {
     let params = CountParams::default();
     let (rack, frame) = (&frames[0].0, &frames[0].1);
     let RackOutcome::Counted(rc) = count_rack(frame, *rack, &geom, &params, false) else { panic!("rack 22 is found at the defaults") };
-    let gray = to_gray(frame);
     let corners = rc.marker_corners;
     let h: Homography = rc.homography;
     let detector = Detector::new(DetectorParams::refined());
@@ -39,9 +41,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("count_4000x3000");
     g.throughput(Throughput::Elements(1));
     g.bench_function("count_rack", |b| b.iter(|| matches!(count_rack(frame, *rack, &geom, &params, false), RackOutcome::Counted(_))));
-    g.bench_function("marker", |b| b.iter(|| (to_gray(frame).width(), detector.detect(&gray).len())));
+    g.bench_function("marker", |b| b.iter(|| marker::find_marker(frame, *rack).is_some()));
+    g.bench_function("marker_full_res", |b| b.iter(|| detector.detect(&to_gray(frame)).len()));
     g.bench_function("blobs", |b| b.iter(|| blobs::count_blobs(frame, &corners, &geom, &h, &params, false).per_compartment.len()));
-    g.bench_function("labels", |b| b.iter(|| labels::read_labels(&gray, &geom, &h).len()));
+    g.bench_function("labels", |b| b.iter(|| labels::read_labels_rgb(frame, &geom, &h).len()));
     g.throughput(Throughput::Elements(frames.len() as u64));
     g.bench_function("two_frames_par", |b| {
         b.iter(|| frames.par_iter().filter(|(r, f)| matches!(count_rack(f, *r, &geom, &params, false), RackOutcome::Counted(_))).count())

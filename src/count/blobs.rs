@@ -13,15 +13,26 @@
 //! so no single threshold separates boxes from the rack; in chroma the panel is
 //! ≈ 2 and every box colour ≥ 33.
 //!
+//! Where the work is done: each compartment in its own window of the frame (its
+//! mask's bounding box, widened by the reach of the blur and the closing), the six
+//! in parallel (rayon). Every step's value at a pixel depends only on the pixels
+//! within that reach, the mask is drawn in frame coordinates (the same polygon
+//! arithmetic), and the closing is kept inside the mask, so a window gives the
+//! same blobs, bit for bit, as the whole frame would — provided no two
+//! compartments' masks touch (else one blob could span two); when they do, and
+//! for the Figure 6 panels, the whole frame is processed at once, as the paper's
+//! steps read. A test checks both ways agree.
+//!
 //! Must not: see ground truth, or decode labels (that is `labels`).
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contrast::{threshold, ThresholdType};
 use imageproc::distance_transform::Norm;
-use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut, draw_polygon_mut};
+use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut, draw_polygon_mut, Canvas};
 use imageproc::point::Point;
 use imageproc::rect::Rect;
 use imageproc::region_labelling::{connected_components, Connectivity};
+use rayon::prelude::*;
 
 use super::{compartment_quad, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
 
@@ -43,105 +54,397 @@ fn to_points(q: &[[f64; 2]; 4]) -> Vec<Point<i32>> {
     v
 }
 
-/// Steps (b)–(h) on `frame`, given the marker's corners and homography.
-pub fn count_blobs(frame: &RgbImage, marker: &[[f64; 2]; 4], geom: &RackGeometry, h: &Homography, p: &CountParams, keep_panels: bool) -> BlobResult {
-    let (w, hgt) = frame.dimensions();
-    let n_comp = geom.bays * geom.levels;
-    // (b) the rack mask: the compartments' interiors.
-    let mut mask = GrayImage::new(w, hgt);
-    for bay in 0..geom.bays {
-        for level in 0..geom.levels {
-            if let Some(q) = compartment_quad(geom, h, bay, level, p.inset_bottom_m, p.inset_side_m) {
-                let pts = to_points(&q);
-                if pts.len() >= 3 {
-                    draw_polygon_mut(&mut mask, &pts, Luma([255]));
-                }
-            }
+/// A window `[x0, x1) × [y0, y1)` of the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Window {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+}
+
+impl Window {
+    fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+    fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+}
+
+/// A mask image covering `win` of a `full`-sized frame that imageproc draws on in
+/// frame coordinates: the fill computes the same spans as on a whole-frame mask,
+/// and only the pixels inside the window are kept.
+struct WindowCanvas {
+    full: (u32, u32),
+    win: Window,
+    img: GrayImage,
+}
+
+impl Canvas for WindowCanvas {
+    type Pixel = Luma<u8>;
+
+    fn dimensions(&self) -> (u32, u32) {
+        self.full
+    }
+
+    fn get_pixel(&self, x: u32, y: u32) -> Luma<u8> {
+        let w = &self.win;
+        if x >= w.x0 && x < w.x1 && y >= w.y0 && y < w.y1 {
+            *self.img.get_pixel(x - w.x0, y - w.y0)
+        } else {
+            Luma([0])
         }
     }
-    // (c) AND, (d) chroma.
-    let paint: Vec<(f64, f64)> = p.rack_paint_rgb.iter().map(|c| super::hue_sat(*c)).collect();
-    let is_paint = |rgb: [u8; 3]| {
+
+    fn draw_pixel(&mut self, x: u32, y: u32, color: Luma<u8>) {
+        let w = self.win;
+        if x >= w.x0 && x < w.x1 && y >= w.y0 && y < w.y1 {
+            self.img.put_pixel(x - w.x0, y - w.y0, color);
+        }
+    }
+}
+
+/// A connected component of the closed image, in frame coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Component {
+    /// Its first pixel in raster order (y, x): the order imageproc numbers components in.
+    first: (u32, u32),
+    area: u64,
+    sum_x: f64,
+    sum_y: f64,
+    bbox: [u32; 4],
+}
+
+/// The intermediate images of one window (frame-sized for the Figure 6 panels).
+struct Images {
+    mask: GrayImage,
+    masked: RgbImage,
+    gray: GrayImage,
+    thr: GrayImage,
+    blurred: GrayImage,
+    closed: GrayImage,
+}
+
+/// The settings every window shares.
+struct Steps<'a> {
+    frame: &'a RgbImage,
+    /// Each compartment's mask polygon (frame pixels), by compartment index.
+    quads: &'a [Option<Vec<Point<i32>>>],
+    p: &'a CountParams,
+    /// Hue and saturation of the rack's paint colours.
+    paint: Vec<(f64, f64)>,
+    /// Closing radius (px).
+    k: u8,
+}
+
+impl Steps<'_> {
+    /// How far (px, L∞) a pixel's closed value reaches back into the thresholded
+    /// image: the closing's dilation and erosion (k each) and the blur kernel's
+    /// radius (imageproc's: ⌈2σ⌉).
+    fn reach(&self) -> u32 {
+        let blur = if self.p.blur_sigma_px > 0.0 { (2.0 * self.p.blur_sigma_px).ceil() as u32 } else { 0 };
+        2 * u32::from(self.k) + blur + 2
+    }
+
+    fn is_paint(&self, rgb: [u8; 3]) -> bool {
         let (h, s) = super::hue_sat(rgb);
-        paint.iter().any(|&(ph, ps)| {
+        self.paint.iter().any(|&(ph, ps)| {
             let dh = (h - ph).abs();
             dh.min(360.0 - dh) <= 12.0 && s >= ps - 0.05
         })
-    };
-    let mut masked = RgbImage::new(w, hgt);
-    let mut gray = GrayImage::new(w, hgt);
-    for ((m, src), (dst, g)) in mask.pixels().zip(frame.pixels()).zip(masked.pixels_mut().zip(gray.pixels_mut())) {
-        if m[0] > 0 {
-            *dst = *src;
-            let [r, gg, b] = src.0;
-            // The rack's own paint is no box: chroma 0.
-            g[0] = if is_paint(src.0) { 0 } else { r.max(gg).max(b) - r.min(gg).min(b) };
+    }
+
+    /// Steps (b)–(h) in `win`. The mask holds compartment index + 1; with `only`,
+    /// the closing is kept inside that compartment's mask alone and `None` is
+    /// returned if two compartments' masks touch in the window (their blobs could
+    /// then join). Without it, the whole mask (the paper's steps as written).
+    fn run(&self, win: Window, only: Option<usize>, keep: bool) -> Option<(Vec<Component>, Option<Images>)> {
+        let (w, h) = (win.width(), win.height());
+        let full = self.frame.dimensions();
+        let mut canvas = WindowCanvas { full, win, img: GrayImage::new(w, h) };
+        for (i, q) in self.quads.iter().enumerate() {
+            let Some(pts) = q else { continue };
+            // The fill stays inside the polygon's bounding box: skip those that miss the window.
+            let (lo_x, hi_x) = (pts.iter().map(|p| p.x).min().unwrap_or(0), pts.iter().map(|p| p.x).max().unwrap_or(-1));
+            let (lo_y, hi_y) = (pts.iter().map(|p| p.y).min().unwrap_or(0), pts.iter().map(|p| p.y).max().unwrap_or(-1));
+            if hi_x < win.x0 as i32 || lo_x >= win.x1 as i32 || hi_y < win.y0 as i32 || lo_y >= win.y1 as i32 {
+                continue;
+            }
+            let id = if only.is_some() { (i + 1).min(255) as u8 } else { 255 };
+            draw_polygon_mut(&mut canvas, pts, Luma([id]));
+        }
+        let mask = canvas.img;
+        let own = only.map(|i| (i + 1).min(255) as u8);
+        if own.is_some() && masks_touch(&mask) {
+            return None;
+        }
+        // (c) AND, (d) chroma (0 on the rack's paint), (e) threshold.
+        let t = self.p.chroma_threshold.saturating_sub(1);
+        let raw = self.frame.as_raw();
+        let stride = full.0 as usize * 3;
+        let mut thr = GrayImage::new(w, h);
+        let (mut masked, mut gray) = if keep { (RgbImage::new(w, h), GrayImage::new(w, h)) } else { (RgbImage::new(0, 0), GrayImage::new(0, 0)) };
+        // Flat-shaded frames repeat colours: remember the last paint test.
+        let mut last: Option<([u8; 3], bool)> = None;
+        for y in 0..h {
+            let src = &raw[(win.y0 + y) as usize * stride + win.x0 as usize * 3..][..w as usize * 3];
+            let mrow = &mask.as_raw()[(y * w) as usize..][..w as usize];
+            let trow = &mut thr.as_mut()[(y * w) as usize..][..w as usize];
+            for (x, ((m, px), tv)) in mrow.iter().zip(src.chunks_exact(3)).zip(trow.iter_mut()).enumerate() {
+                if *m == 0 {
+                    continue;
+                }
+                let rgb = [px[0], px[1], px[2]];
+                let chroma = rgb[0].max(rgb[1]).max(rgb[2]) - rgb[0].min(rgb[1]).min(rgb[2]);
+                // A chroma at or below the threshold is 0 in (e) whatever the paint test says.
+                let g = if !keep && chroma <= t {
+                    0
+                } else {
+                    let paint = match last {
+                        Some((c, v)) if c == rgb => v,
+                        _ => {
+                            let v = self.is_paint(rgb);
+                            last = Some((rgb, v));
+                            v
+                        }
+                    };
+                    if paint {
+                        0
+                    } else {
+                        chroma
+                    }
+                };
+                if g > t {
+                    *tv = 255;
+                }
+                if keep {
+                    masked.put_pixel(x as u32, y, Rgb(rgb));
+                    gray.put_pixel(x as u32, y, Luma([g]));
+                }
+            }
+        }
+        // (f) blur, (g) closing, kept inside the mask (it must not bridge across a shelf board).
+        let blurred = if self.p.blur_sigma_px > 0.0 { imageproc::filter::gaussian_blur_f32(&thr, self.p.blur_sigma_px) } else { thr.clone() };
+        let mut closed = threshold(&blurred, 127, ThresholdType::Binary);
+        if self.k > 0 {
+            closed = imageproc::morphology::close(&closed, Norm::LInf, self.k);
+        }
+        for (c, m) in closed.pixels_mut().zip(mask.pixels()) {
+            let inside = match own {
+                Some(id) => m[0] == id,
+                None => m[0] != 0,
+            };
+            if !inside {
+                c[0] = 0;
+            }
+        }
+        // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
+        let labels = connected_components(&closed, Connectivity::Four, Luma([0u8]));
+        let mut comps: Vec<Component> = Vec::new();
+        for (x, y, l) in labels.enumerate_pixels() {
+            let l = l[0] as usize;
+            if l == 0 {
+                continue;
+            }
+            let (fx, fy) = (x + win.x0, y + win.y0);
+            if comps.len() < l {
+                comps.resize(l, Component { first: (fy, fx), area: 0, sum_x: 0.0, sum_y: 0.0, bbox: [u32::MAX, u32::MAX, 0, 0] });
+            }
+            let s = &mut comps[l - 1];
+            if s.area == 0 {
+                s.first = (fy, fx);
+            }
+            s.area += 1;
+            s.sum_x += fx as f64;
+            s.sum_y += fy as f64;
+            s.bbox = [s.bbox[0].min(fx), s.bbox[1].min(fy), s.bbox[2].max(fx), s.bbox[3].max(fy)];
+        }
+        let images = keep.then(|| Images { mask, masked, gray, thr, blurred, closed });
+        Some((comps, images))
+    }
+}
+
+/// Whether two different nonzero mask values are 4-neighbours anywhere.
+fn masks_touch(mask: &GrayImage) -> bool {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let raw = mask.as_raw();
+    for y in 0..h {
+        let row = &raw[y * w..(y + 1) * w];
+        for x in 0..w {
+            let a = row[x];
+            if a == 0 {
+                continue;
+            }
+            let right = if x + 1 < w { row[x + 1] } else { 0 };
+            let down = if y + 1 < h { raw[(y + 1) * w + x] } else { 0 };
+            if (right != 0 && right != a) || (down != 0 && down != a) {
+                return true;
+            }
         }
     }
-    // (e) threshold, (f) blur, (g) closing.
-    let thr = threshold(&gray, p.chroma_threshold.saturating_sub(1), ThresholdType::Binary);
-    let blurred = if p.blur_sigma_px > 0.0 { imageproc::filter::gaussian_blur_f32(&thr, p.blur_sigma_px) } else { thr.clone() };
+    false
+}
+
+/// Steps (b)–(h) on `frame`, given the marker's corners and homography.
+/// `keep_panels` keeps the Figure 6 images (the whole frame is processed then).
+pub fn count_blobs(frame: &RgbImage, marker: &[[f64; 2]; 4], geom: &RackGeometry, h: &Homography, p: &CountParams, keep_panels: bool) -> BlobResult {
+    count_blobs_with(frame, marker, geom, h, p, keep_panels, !keep_panels)
+}
+
+/// [`count_blobs`] with the choice of windows made by the caller: `windowed`
+/// processes each compartment in its own window (in parallel), else the whole frame.
+fn count_blobs_with(
+    frame: &RgbImage,
+    marker: &[[f64; 2]; 4],
+    geom: &RackGeometry,
+    h: &Homography,
+    p: &CountParams,
+    keep_panels: bool,
+    windowed: bool,
+) -> BlobResult {
+    let (w, hgt) = frame.dimensions();
+    let n_comp = geom.bays * geom.levels;
+    // (b) the rack mask: the compartments' interiors.
+    let quads: Vec<Option<Vec<Point<i32>>>> = (0..geom.bays)
+        .flat_map(|bay| (0..geom.levels).map(move |level| (bay, level)))
+        .map(|(bay, level)| compartment_quad(geom, h, bay, level, p.inset_bottom_m, p.inset_side_m).map(|q| to_points(&q)).filter(|pts| pts.len() >= 3))
+        .collect();
     let centre = [geom.width_m / 2.0, geom.height_m / 2.0];
     let px_per_m2 = h.area_scale(centre).unwrap_or(0.0);
     let px_per_m = px_per_m2.sqrt();
     let k = (p.close_m * px_per_m).round().clamp(0.0, 255.0) as u8;
-    let mut closed = threshold(&blurred, 127, ThresholdType::Binary);
-    if k > 0 {
-        closed = imageproc::morphology::close(&closed, Norm::LInf, k);
-    }
-    // Keep the closing inside the mask (it must not bridge across a shelf board).
-    for (c, m) in closed.pixels_mut().zip(mask.pixels()) {
-        if m[0] == 0 {
-            c[0] = 0;
-        }
-    }
-    // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
-    let labels = connected_components(&closed, Connectivity::Four, Luma([0u8]));
-    let mut stats: Vec<(u64, f64, f64, [u32; 4])> = Vec::new(); // area, sum x, sum y, bbox
-    for (x, y, l) in labels.enumerate_pixels() {
-        let l = l[0] as usize;
-        if l == 0 {
-            continue;
-        }
-        if stats.len() < l {
-            stats.resize(l, (0, 0.0, 0.0, [u32::MAX, u32::MAX, 0, 0]));
-        }
-        let s = &mut stats[l - 1];
-        s.0 += 1;
-        s.1 += x as f64;
-        s.2 += y as f64;
-        s.3 = [s.3[0].min(x), s.3[1].min(y), s.3[2].max(x), s.3[3].max(y)];
-    }
+    let steps = Steps { frame, quads: &quads, p, paint: p.rack_paint_rgb.iter().map(|c| super::hue_sat(*c)).collect(), k };
+    let whole = Window { x0: 0, y0: 0, x1: w, y1: hgt };
+    let windowed_run = || -> Option<Vec<Component>> {
+        let reach = steps.reach() as i64;
+        let wins: Vec<(usize, Window)> = quads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, q)| {
+                let pts = q.as_ref()?;
+                let lo_x = (i64::from(pts.iter().map(|p| p.x).min()?) - reach).clamp(0, i64::from(w)) as u32;
+                let hi_x = (i64::from(pts.iter().map(|p| p.x).max()?) + 1 + reach).clamp(0, i64::from(w)) as u32;
+                let lo_y = (i64::from(pts.iter().map(|p| p.y).min()?) - reach).clamp(0, i64::from(hgt)) as u32;
+                let hi_y = (i64::from(pts.iter().map(|p| p.y).max()?) + 1 + reach).clamp(0, i64::from(hgt)) as u32;
+                (hi_x > lo_x && hi_y > lo_y).then_some((i, Window { x0: lo_x, y0: lo_y, x1: hi_x, y1: hi_y }))
+            })
+            .collect();
+        let parts: Vec<Option<Vec<Component>>> = wins.par_iter().map(|&(i, win)| steps.run(win, Some(i), false).map(|(c, _)| c)).collect();
+        let mut all: Vec<Component> = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter().flatten().collect();
+        // The whole frame's numbering: raster order of each component's first pixel.
+        all.sort_by_key(|c| c.first);
+        Some(all)
+    };
+    let (comps, images) = match windowed.then(windowed_run).flatten() {
+        Some(c) => (c, None),
+        None => steps.run(whole, None, keep_panels).unwrap_or_default(),
+    };
     let mut per_compartment = vec![0usize; n_comp];
     let mut blobs = Vec::new();
-    for &(area, sx, sy, bbox) in &stats {
-        if area == 0 {
+    for c in &comps {
+        if c.area == 0 {
             continue;
         }
-        let c = [sx / area as f64, sy / area as f64];
-        let Some(pc) = h.to_plane(c) else { continue };
+        let centroid = [c.sum_x / c.area as f64, c.sum_y / c.area as f64];
+        let Some(pc) = h.to_plane(centroid) else { continue };
         let scale = h.area_scale(pc).unwrap_or(px_per_m2);
-        if (area as f64) < p.min_blob_frac * SMALLEST_BOX_FRONT_M2 * scale {
+        if (c.area as f64) < p.min_blob_frac * SMALLEST_BOX_FRONT_M2 * scale {
             continue;
         }
         let Some((bay, level)) = geom.compartment_at(pc) else { continue };
         per_compartment[bay * geom.levels + level] += 1;
-        blobs.push(bbox);
+        blobs.push(c.bbox);
     }
-    let panels = keep_panels.then(|| {
+    let panels = images.filter(|_| keep_panels).map(|im| {
         let mut a = frame.clone();
         let red = Rgb([255, 0, 0]);
         for k in 0..4 {
             let (s, e) = (marker[k], marker[(k + 1) % 4]);
             draw_line_segment_mut(&mut a, (s[0] as f32, s[1] as f32), (e[0] as f32, e[1] as f32), red);
         }
-        let inv = GrayImage::from_fn(w, hgt, |x, y| Luma([255 - closed.get_pixel(x, y)[0]]));
+        let inv = GrayImage::from_fn(w, hgt, |x, y| Luma([255 - im.closed.get_pixel(x, y)[0]]));
         let mut hb = image::DynamicImage::ImageLuma8(inv).to_rgb8();
         for b in &blobs {
             let r = Rect::at(b[0] as i32, b[1] as i32).of_size((b[2] - b[0] + 1).max(1), (b[3] - b[1] + 1).max(1));
             draw_hollow_rect_mut(&mut hb, r, red);
         }
-        Panels { a_marker: a, b_mask: mask, c_masked: masked, d_gray: gray, e_threshold: thr, f_blur: blurred, g_close: closed.clone(), h_blobs: hb }
+        Panels { a_marker: a, b_mask: im.mask, c_masked: im.masked, d_gray: im.gray, e_threshold: im.thr, f_blur: im.blurred, g_close: im.closed, h_blobs: hb }
     });
     BlobResult { per_compartment, blobs, panels }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::count::settings::CountConfig;
+    use crate::count::survey::{build_world, counting_camera, survey_pose};
+    use crate::observe::render::{RenderOptions, Renderer};
+    use crate::rng::SeedTree;
+    use crate::sim::settings::WorldConfig;
+
+    /// Rack `rack`'s survey frame with `cfg`'s camera, its geometry and homography.
+    fn frame(rack: usize, cfg: &CountConfig) -> (RgbImage, RackGeometry, [[f64; 2]; 4], Homography) {
+        let wc = WorldConfig::default();
+        let world = build_world(2023, &wc).unwrap();
+        let camera = crate::sim::Camera::new(&counting_camera(cfg));
+        let renderer = Renderer::new(&world, &camera, RenderOptions::default());
+        let geom = RackGeometry::from_world(&wc);
+        // The survey's first sideways shift that shows the marker.
+        let (img, corners) = crate::count::survey::SHIFTS_M
+            .iter()
+            .find_map(|&s| {
+                let img = renderer.render_rgb(&survey_pose(&world, rack, cfg, s), &mut SeedTree::new(0).stream("count/unused")).0;
+                crate::count::marker::find_marker(&img, rack).map(|c| (img, c))
+            })
+            .expect("marker in view");
+        let h = Homography::from_points(&geom.marker_plane_corners(), &corners).unwrap();
+        (img, geom, corners, h)
+    }
+
+    fn same(a: &BlobResult, b: &BlobResult) {
+        assert_eq!(a.per_compartment, b.per_compartment);
+        assert_eq!(a.blobs, b.blobs, "the same blobs, in the same order");
+    }
+
+    #[test]
+    fn compartment_windows_give_the_whole_frames_blobs() {
+        let p = CountParams::default();
+        // The default survey frame, and a narrow lens from close up whose left bay
+        // leaves the frame (windows clipped at the frame's edge).
+        let narrow = CountConfig {
+            standoff_m: 1.2,
+            height_m: 1.5,
+            camera: crate::count::settings::CountCamera { resolution_px: [1600, 1200], hfov_deg: 60.0 },
+            ..CountConfig::default()
+        };
+        for (rack, cfg) in [(22, CountConfig::default()), (22, narrow)] {
+            let (img, geom, corners, h) = frame(rack, &cfg);
+            let whole = count_blobs_with(&img, &corners, &geom, &h, &p, false, false);
+            let windowed = count_blobs_with(&img, &corners, &geom, &h, &p, false, true);
+            assert!(whole.per_compartment.iter().sum::<usize>() >= 3, "{:?}", whole.per_compartment);
+            same(&whole, &windowed);
+            // The panels' run is the whole frame's, and counts the same.
+            let panels = count_blobs(&img, &corners, &geom, &h, &p, true);
+            same(&whole, &panels);
+            assert_eq!(panels.panels.as_ref().map(|p| p.b_mask.dimensions()), Some(img.dimensions()));
+        }
+    }
+
+    #[test]
+    fn touching_compartment_masks_fall_back_to_the_whole_frame() {
+        // No insets: neighbouring compartments' masks share their edges, so a
+        // window could cut a blob the whole frame keeps in one piece.
+        let p = CountParams { inset_bottom_m: 0.0, inset_side_m: 0.0, ..CountParams::default() };
+        let cfg = CountConfig { camera: crate::count::settings::CountCamera { resolution_px: [1600, 1200], hfov_deg: 90.0 }, ..CountConfig::default() };
+        let (img, geom, corners, h) = frame(22, &cfg);
+        let quads: Vec<Option<Vec<Point<i32>>>> = (0..geom.bays)
+            .flat_map(|bay| (0..geom.levels).map(move |level| (bay, level)))
+            .map(|(bay, level)| compartment_quad(&geom, &h, bay, level, 0.0, 0.0).map(|q| to_points(&q)))
+            .collect();
+        let steps = Steps { frame: &img, quads: &quads, p: &p, paint: Vec::new(), k: 3 };
+        let (w, hgt) = img.dimensions();
+        assert!(steps.run(Window { x0: 0, y0: 0, x1: w, y1: hgt }, Some(0), false).is_none(), "the masks touch");
+        same(&count_blobs_with(&img, &corners, &geom, &h, &p, false, false), &count_blobs(&img, &corners, &geom, &h, &p, false));
+    }
 }

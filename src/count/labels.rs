@@ -1,35 +1,201 @@
-//! The label counter: one decoded label = one box. Decodes every Data Matrix in
-//! the rack face's bounding box (from the marker's homography) with
+//! The label counter: one decoded label = one box. Decodes the Data Matrix labels
+//! on the rack face (its bounding box from the marker's homography) with
 //! `observe::barcode` (rxing's multi-code reader), keeps those whose centre lies
 //! on the rack face, and assigns each to the compartment its centre falls in
 //! (through the same homography).
 //!
+//! Where rxing looks: not the whole face (a few megapixels, most of them box
+//! sides and shelving), but windows around the places a label can be. A printed
+//! label is ink next to paper: black modules on white, the strongest contrast in
+//! the scene. The face's grey is cut into [`BLOCK_PX`]-pixel blocks, a block whose
+//! darkest and brightest pixels differ by at least [`BLOCK_CONTRAST`] is a
+//! candidate (the weakest label, paper at the renderer's least light, differs
+//! by more than 100; box colours next to one another rarely by that much), touching candidates are
+//! grouped, each group's box is widened by a label's height on every side
+//! (rxing wants the quiet zone and some surround), overlapping windows are
+//! merged, and the windows are decoded in parallel (rayon). Duplicates (one
+//! label read twice) are dropped as before.
+//!
 //! Must not: see ground truth (the decoded text is reported, never checked here).
 
-use image::GrayImage;
+use image::{GrayImage, RgbImage};
+use rayon::prelude::*;
 
 use super::{Homography, LabelRead, RackGeometry};
-use crate::observe::barcode::{read_codes, LABEL_FORMAT};
+use crate::observe::aruco::to_gray;
+use crate::observe::barcode::{read_codes, Code, LABEL_FORMAT};
 
-/// Decode the labels on the rack face of `gray` (luma frame).
-pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
-    let (w, hgt) = gray.dimensions();
-    // The rack face's bounding box in the image, clipped.
+/// Side of the contrast blocks (px).
+pub const BLOCK_PX: u32 = 4;
+/// Smallest difference between a block's brightest and darkest pixel for it to
+/// be part of a label candidate (grey levels).
+pub const BLOCK_CONTRAST: u8 = 64;
+/// Smallest window side handed to rxing (its local binarizer needs 40 px).
+const MIN_WINDOW_PX: u32 = 48;
+
+/// The rack face's bounding box in a `w × h` image, clipped: (x0, y0, x1, y1).
+fn face_box(w: u32, hgt: u32, geom: &RackGeometry, h: &Homography) -> Option<(u32, u32, u32, u32)> {
     let face = [[0.0, 0.0], [geom.width_m, 0.0], [geom.width_m, geom.height_m], [0.0, geom.height_m]];
-    let Some(pts) = face.iter().map(|p| h.to_image(*p)).collect::<Option<Vec<_>>>() else { return Vec::new() };
+    let pts = face.iter().map(|p| h.to_image(*p)).collect::<Option<Vec<_>>>()?;
     let x0 = pts.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min).floor().clamp(0.0, w as f64) as u32;
     let x1 = pts.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max).ceil().clamp(0.0, w as f64) as u32;
     let y0 = pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min).floor().clamp(0.0, hgt as f64) as u32;
     let y1 = pts.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max).ceil().clamp(0.0, hgt as f64) as u32;
-    if x1 <= x0 + 1 || y1 <= y0 + 1 {
+    (x1 > x0 + 1 && y1 > y0 + 1).then_some((x0, y0, x1, y1))
+}
+
+/// Decode the labels on the rack face of `gray` (luma frame).
+pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
+    let Some((x0, y0, x1, y1)) = face_box(gray.width(), gray.height(), geom, h) else { return Vec::new() };
+    let face = image::imageops::crop_imm(gray, x0, y0, x1 - x0, y1 - y0).to_image();
+    read_face(&face, (x0, y0), geom, h)
+}
+
+/// [`read_labels`] on the colour frame: only the rack face is converted to grey
+/// (with `aruco::to_gray`, the same values as a whole-frame conversion).
+pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
+    let Some((x0, y0, x1, y1)) = face_box(frame.width(), frame.height(), geom, h) else { return Vec::new() };
+    // In bands of rows, in parallel.
+    let band = 256u32;
+    let bands: Vec<GrayImage> = (y0..y1)
+        .step_by(band as usize)
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|&y| to_gray(&image::imageops::crop_imm(frame, x0, y, x1 - x0, band.min(y1 - y)).to_image()))
+        .collect();
+    let mut raw = Vec::with_capacity((x1 - x0) as usize * (y1 - y0) as usize);
+    for b in &bands {
+        raw.extend_from_slice(b.as_raw());
+    }
+    let Some(face) = GrayImage::from_raw(x1 - x0, y1 - y0, raw) else { return Vec::new() };
+    read_face(&face, (x0, y0), geom, h)
+}
+
+/// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1), disjoint.
+/// `margin(x, y)` is the widening (px) for a group centred at face pixel (x, y).
+pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
+    let (w, h) = face.dimensions();
+    let (bw, bh) = (w.div_ceil(BLOCK_PX) as usize, h.div_ceil(BLOCK_PX) as usize);
+    if bw == 0 || bh == 0 {
         return Vec::new();
     }
-    let roi = image::imageops::crop_imm(gray, x0, y0, x1 - x0, y1 - y0).to_image();
-    let mut out: Vec<LabelRead> = Vec::new();
-    for mut code in read_codes(&roi, Some(&[LABEL_FORMAT])) {
-        for p in &mut code.corners {
-            *p = [p[0] + x0 as f64, p[1] + y0 as f64];
+    // Block contrast, in parallel over rows of blocks.
+    let raw = face.as_raw();
+    let hot: Vec<bool> = (0..bh)
+        .into_par_iter()
+        .flat_map_iter(|by| {
+            let (mut lo, mut hi) = (vec![255u8; bw], vec![0u8; bw]);
+            let ys = by as u32 * BLOCK_PX..((by as u32 + 1) * BLOCK_PX).min(h);
+            for y in ys {
+                let row = &raw[(y * w) as usize..((y + 1) * w) as usize];
+                for (i, chunk) in row.chunks(BLOCK_PX as usize).enumerate() {
+                    for &v in chunk {
+                        lo[i] = lo[i].min(v);
+                        hi[i] = hi[i].max(v);
+                    }
+                }
+            }
+            lo.into_iter().zip(hi).map(|(l, u)| u.saturating_sub(l) >= BLOCK_CONTRAST).collect::<Vec<_>>()
+        })
+        .collect();
+    // Groups of 8-connected candidate blocks: their block bounding boxes.
+    let mut seen = vec![false; bw * bh];
+    let mut groups: Vec<[usize; 4]> = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..bw * bh {
+        if !hot[start] || seen[start] {
+            continue;
         }
+        seen[start] = true;
+        stack.push(start);
+        let mut b = [start % bw, start / bw, start % bw, start / bw];
+        while let Some(i) = stack.pop() {
+            let (x, y) = (i % bw, i / bw);
+            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+            for ny in y.saturating_sub(1)..=(y + 1).min(bh - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(bw - 1) {
+                    let j = ny * bw + nx;
+                    if hot[j] && !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        groups.push(b);
+    }
+    // Pixel windows, widened, at least MIN_WINDOW_PX, clipped.
+    let mut wins: Vec<[u32; 4]> = groups
+        .iter()
+        .map(|g| {
+            let (px0, py0) = (g[0] as u32 * BLOCK_PX, g[1] as u32 * BLOCK_PX);
+            let (px1, py1) = (((g[2] as u32 + 1) * BLOCK_PX).min(w), ((g[3] as u32 + 1) * BLOCK_PX).min(h));
+            let m = margin(f64::from(px0 + px1) / 2.0, f64::from(py0 + py1) / 2.0);
+            let grow = |lo: u32, hi: u32, size: u32| {
+                let (mut lo, mut hi) = (lo.saturating_sub(m), (hi + m).min(size));
+                let short = MIN_WINDOW_PX.min(size).saturating_sub(hi - lo);
+                lo = lo.saturating_sub(short.div_ceil(2));
+                hi = (hi + short.div_ceil(2)).min(size);
+                (lo, hi)
+            };
+            let ((x0, x1), (y0, y1)) = (grow(px0, px1, w), grow(py0, py1, h));
+            [x0, y0, x1, y1]
+        })
+        .collect();
+    // Merge overlapping windows until none overlap (a label is never split).
+    loop {
+        let mut merged = false;
+        let mut out: Vec<[u32; 4]> = Vec::with_capacity(wins.len());
+        for r in wins {
+            let mut r = r;
+            let mut k = 0;
+            while k < out.len() {
+                let o = out[k];
+                if r[0] < o[2] && o[0] < r[2] && r[1] < o[3] && o[1] < r[3] {
+                    r = [r[0].min(o[0]), r[1].min(o[1]), r[2].max(o[2]), r[3].max(o[3])];
+                    out.swap_remove(k);
+                    merged = true;
+                } else {
+                    k += 1;
+                }
+            }
+            out.push(r);
+        }
+        wins = out;
+        if !merged {
+            break;
+        }
+    }
+    wins.sort_unstable_by_key(|r| (r[1], r[0]));
+    wins
+}
+
+/// Decode the labels in `face`, the rack face's bounding box of the frame, whose
+/// top-left pixel is frame pixel `origin`.
+fn read_face(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
+    let (ox, oy) = (f64::from(origin.0), f64::from(origin.1));
+    // A label's height in pixels where the group is (the homography's local scale).
+    let label_h = geom.label_size_m[1];
+    let margin = |x: f64, y: f64| -> u32 {
+        let s = h.to_plane([x + ox, y + oy]).and_then(|p| h.area_scale(p)).unwrap_or(0.0).sqrt();
+        (s * label_h).ceil().clamp(8.0, 256.0) as u32
+    };
+    let wins = candidate_windows(face, &margin);
+    let found: Vec<Code> = wins
+        .par_iter()
+        .flat_map_iter(|r| {
+            let crop = image::imageops::crop_imm(face, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
+            let (dx, dy) = (f64::from(r[0]) + ox, f64::from(r[1]) + oy);
+            read_codes(&crop, Some(&[LABEL_FORMAT])).into_iter().map(move |mut c| {
+                for p in &mut c.corners {
+                    *p = [p[0] + dx, p[1] + dy];
+                }
+                c
+            })
+        })
+        .collect();
+    let mut out: Vec<LabelRead> = Vec::new();
+    for code in found {
         // Only labels on this rack's face (a neighbour's may show at the edges).
         let Some(pc) = h.to_plane(code.center()) else { continue };
         if !(pc[0] >= 0.0 && pc[0] <= geom.width_m && pc[1] >= 0.0 && pc[1] <= geom.height_m) {
@@ -47,4 +213,42 @@ pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_surround_high_contrast_patches_and_never_overlap() {
+        // Grey 120 with two ink-on-paper patches close together and one far away.
+        let mut img = GrayImage::from_pixel(400, 300, image::Luma([120]));
+        for (x0, y0) in [(40u32, 40u32), (70, 50), (300, 200)] {
+            for y in y0..y0 + 20 {
+                for x in x0..x0 + 20 {
+                    let ink = (x / 2 + y / 2) % 2 == 0;
+                    img.put_pixel(x, y, image::Luma([if ink { 15 } else { 200 }]));
+                }
+            }
+        }
+        // A soft edge (contrast 40 < BLOCK_CONTRAST) is no candidate.
+        for y in 0..300 {
+            for x in 200..210 {
+                img.put_pixel(x, y, image::Luma([160]));
+            }
+        }
+        let wins = candidate_windows(&img, &|_, _| 10);
+        assert_eq!(wins.len(), 2, "{wins:?}");
+        // The first two patches share a window (their widened boxes overlap).
+        assert!(wins[0][0] <= 30 && wins[0][1] <= 30 && wins[0][2] >= 100 && wins[0][3] >= 80, "{wins:?}");
+        assert!(wins[1][0] <= 290 && wins[1][1] <= 190 && wins[1][2] >= 330 && wins[1][3] >= 230, "{wins:?}");
+        for (i, a) in wins.iter().enumerate() {
+            assert!(a[2] - a[0] >= MIN_WINDOW_PX && a[3] - a[1] >= MIN_WINDOW_PX);
+            for b in &wins[i + 1..] {
+                assert!(!(a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]), "{a:?} overlaps {b:?}");
+            }
+        }
+        // A flat image has none.
+        assert!(candidate_windows(&GrayImage::from_pixel(64, 64, image::Luma([90])), &|_, _| 10).is_empty());
+    }
 }

@@ -6,7 +6,8 @@
 //! parameters) and uses `observe::aruco` for the marker and `observe::barcode`
 //! for the labels.
 //!
-//! Owns: the paper's steps (a)–(h) (`blobs`), the label counter (`labels`), the
+//! Owns: finding the rack's marker fast (`marker`: a reduced copy, corners refined
+//! at full resolution), the paper's steps (b)–(h) (`blobs`), the label counter (`labels`), the
 //! rack's plane ↔ image mapping from the marker's homography (`homography`),
 //! which compartments are in view, and the intermediate images (Figure 6 panels).
 //! Scoring against ground truth is `score`, the only part that sees it.
@@ -19,13 +20,13 @@ pub mod blobs;
 pub mod grid;
 pub mod homography;
 pub mod labels;
+pub mod marker;
 pub mod score;
 pub mod settings;
 pub mod survey;
 
 use image::{GrayImage, RgbImage};
 
-use crate::observe::aruco::{to_gray, Detector, DetectorParams};
 use crate::observe::barcode::Code;
 
 pub use homography::Homography;
@@ -213,12 +214,14 @@ pub struct RackCount {
 
 /// Count the boxes of the rack whose marker id is `marker_id` in `frame`.
 /// `panels` keeps the intermediate images.
+///
+/// (a) is `marker::find_marker` (reduced-scale detection, full-resolution
+/// refinement); the blob and label counters then run side by side (`rayon::join`),
+/// each parallel inside too.
 pub fn count_rack(frame: &RgbImage, marker_id: usize, geom: &RackGeometry, params: &CountParams, panels: bool) -> RackOutcome {
-    let gray = to_gray(frame);
     // (a) the marker.
-    let dets = Detector::new(DetectorParams::refined()).detect(&gray);
-    let Some(det) = dets.iter().find(|d| d.id == marker_id) else { return RackOutcome::NotFound };
-    let Some(h) = Homography::from_points(&geom.marker_plane_corners(), &det.corners) else { return RackOutcome::NotFound };
+    let Some(corners) = marker::find_marker(frame, marker_id) else { return RackOutcome::NotFound };
+    let Some(h) = Homography::from_points(&geom.marker_plane_corners(), &corners) else { return RackOutcome::NotFound };
     let (w, hgt) = frame.dimensions();
     let mut compartments = Vec::with_capacity(geom.bays * geom.levels);
     for bay in 0..geom.bays {
@@ -228,11 +231,10 @@ pub fn count_rack(frame: &RgbImage, marker_id: usize, geom: &RackGeometry, param
             compartments.push(CompartmentCount { bay, level, seen, blobs: 0, labels: 0 });
         }
     }
-    let blob = blobs::count_blobs(frame, &det.corners, geom, &h, params, panels);
+    let (blob, labels) = rayon::join(|| blobs::count_blobs(frame, &corners, geom, &h, params, panels), || labels::read_labels_rgb(frame, geom, &h));
     for (c, &n) in compartments.iter_mut().zip(&blob.per_compartment) {
         c.blobs = n;
     }
-    let labels = labels::read_labels(&gray, geom, &h);
     for l in &labels {
         if let Some((bay, level)) = l.compartment {
             if let Some(c) = compartments.get_mut(bay * geom.levels + level) {
@@ -244,7 +246,7 @@ pub fn count_rack(frame: &RgbImage, marker_id: usize, geom: &RackGeometry, param
         c.blobs = 0;
         c.labels = 0;
     }
-    RackOutcome::Counted(Box::new(RackCount { marker_corners: det.corners, homography: h, compartments, labels, panels: blob.panels }))
+    RackOutcome::Counted(Box::new(RackCount { marker_corners: corners, homography: h, compartments, labels, panels: blob.panels }))
 }
 
 /// Compartment (bay, level)'s outline in the image, inset by `bottom` and `side`
