@@ -74,6 +74,12 @@ pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) ->
 /// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1), disjoint.
 /// `margin(x, y)` is the widening (px) for a group centred at face pixel (x, y).
 pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
+    windows(&candidate_groups(face), face.dimensions(), margin)
+}
+
+/// The groups of touching high-contrast blocks in `face`: their pixel boxes
+/// (x0, y0, x1, y1).
+fn candidate_groups(face: &GrayImage) -> Vec<[u32; 4]> {
     let (w, h) = face.dimensions();
     let (bw, bh) = (w.div_ceil(BLOCK_PX) as usize, h.div_ceil(BLOCK_PX) as usize);
     if bw == 0 || bh == 0 {
@@ -124,12 +130,20 @@ pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> 
         }
         groups.push(b);
     }
+    groups
+        .iter()
+        .map(|g| [g[0] as u32 * BLOCK_PX, g[1] as u32 * BLOCK_PX, ((g[2] as u32 + 1) * BLOCK_PX).min(w), ((g[3] as u32 + 1) * BLOCK_PX).min(h)])
+        .collect()
+}
+
+/// The groups' boxes widened by `margin`, at least MIN_WINDOW_PX, clipped to `size`,
+/// overlapping ones merged.
+fn windows(groups: &[[u32; 4]], (w, h): (u32, u32), margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
     // Pixel windows, widened, at least MIN_WINDOW_PX, clipped.
     let mut wins: Vec<[u32; 4]> = groups
         .iter()
         .map(|g| {
-            let (px0, py0) = (g[0] as u32 * BLOCK_PX, g[1] as u32 * BLOCK_PX);
-            let (px1, py1) = (((g[2] as u32 + 1) * BLOCK_PX).min(w), ((g[3] as u32 + 1) * BLOCK_PX).min(h));
+            let [px0, py0, px1, py1] = *g;
             let m = margin(f64::from(px0 + px1) / 2.0, f64::from(py0 + py1) / 2.0);
             let grow = |lo: u32, hi: u32, size: u32| {
                 let (mut lo, mut hi) = (lo.saturating_sub(m), (hi + m).min(size));
@@ -173,27 +187,52 @@ pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> 
 /// Decode the labels in `face`, the rack face's bounding box of the frame, whose
 /// top-left pixel is frame pixel `origin`.
 fn read_face(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
+    read_face_with(face, origin, geom, h, &WIDENINGS)
+}
+
+/// The windows' widenings, in label heights, tried in turn: a window that read
+/// nothing is decoded again widened by the next. rxing's reads of a marginal
+/// label (about 2 px per module) depend on the surround it is given; on the
+/// inventory's grid frames no one widening reads every label the whole face
+/// gives, these four together do.
+pub const WIDENINGS: [f64; 4] = [1.5, 1.0, 2.0, 3.0];
+
+fn read_face_with(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homography, factors: &[f64]) -> Vec<LabelRead> {
     let (ox, oy) = (f64::from(origin.0), f64::from(origin.1));
     // A label's height in pixels where the group is (the homography's local scale).
     let label_h = geom.label_size_m[1];
-    let margin = |x: f64, y: f64| -> u32 {
-        let s = h.to_plane([x + ox, y + oy]).and_then(|p| h.area_scale(p)).unwrap_or(0.0).sqrt();
-        (s * label_h).ceil().clamp(8.0, 256.0) as u32
-    };
-    let wins = candidate_windows(face, &margin);
-    let found: Vec<Code> = wins
-        .par_iter()
-        .flat_map_iter(|r| {
-            let crop = image::imageops::crop_imm(face, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
-            let (dx, dy) = (f64::from(r[0]) + ox, f64::from(r[1]) + oy);
-            read_codes(&crop, Some(&[LABEL_FORMAT])).into_iter().map(move |mut c| {
-                for p in &mut c.corners {
-                    *p = [p[0] + dx, p[1] + dy];
-                }
-                c
+    let groups = candidate_groups(face);
+    let mut found: Vec<Code> = Vec::new();
+    for &factor in factors {
+        let margin = |x: f64, y: f64| -> u32 {
+            let s = h.to_plane([x + ox, y + oy]).and_then(|p| h.area_scale(p)).unwrap_or(0.0).sqrt();
+            (factor * s * label_h).ceil().clamp(8.0, 256.0) as u32
+        };
+        // Only windows holding no label read so far.
+        let todo: Vec<[u32; 4]> = windows(&groups, face.dimensions(), &margin)
+            .into_iter()
+            .filter(|r| {
+                !found.iter().any(|c| {
+                    let p = c.center();
+                    p[0] >= f64::from(r[0]) + ox && p[0] < f64::from(r[2]) + ox && p[1] >= f64::from(r[1]) + oy && p[1] < f64::from(r[3]) + oy
+                })
             })
-        })
-        .collect();
+            .collect();
+        let more: Vec<Code> = todo
+            .par_iter()
+            .flat_map_iter(|r| {
+                let crop = image::imageops::crop_imm(face, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
+                let (dx, dy) = (f64::from(r[0]) + ox, f64::from(r[1]) + oy);
+                read_codes(&crop, Some(&[LABEL_FORMAT])).into_iter().map(move |mut c| {
+                    for p in &mut c.corners {
+                        *p = [p[0] + dx, p[1] + dy];
+                    }
+                    c
+                })
+            })
+            .collect();
+        found.extend(more);
+    }
     let mut out: Vec<LabelRead> = Vec::new();
     for code in found {
         // Only labels on this rack's face (a neighbour's may show at the edges).
@@ -250,5 +289,44 @@ mod tests {
         }
         // A flat image has none.
         assert!(candidate_windows(&GrayImage::from_pixel(64, 64, image::Luma([90])), &|_, _| 10).is_empty());
+    }
+
+    /// Reads per window widening against the whole face (run with --ignored --nocapture).
+    #[test]
+    #[ignore]
+    fn window_margin_scan() {
+        use crate::count::settings::{CountCamera, CountConfig};
+        use crate::count::survey::{build_world, counting_camera, survey_pose};
+        use crate::observe::render::{RenderOptions, Renderer};
+        let wc = crate::sim::settings::WorldConfig { island_faces: crate::sim::settings::IslandFaces::Y, ..Default::default() };
+        let world = build_world(2023, &wc).unwrap();
+        let geom = RackGeometry::from_world(&wc);
+        for (res, standoff) in [([3200, 2400], 1.5), ([3200, 2400], 1.75), ([4000, 3000], 1.75)] {
+            let cfg = CountConfig { standoff_m: standoff, camera: CountCamera { resolution_px: res, hfov_deg: 90.0 }, ..CountConfig::default() };
+            let camera = crate::sim::Camera::new(&counting_camera(&cfg));
+            let renderer = Renderer::new(&world, &camera, RenderOptions::default());
+            for rack in [5usize, 22] {
+                let img = renderer.render_rgb(&survey_pose(&world, rack, &cfg, 0.0), &mut crate::rng::SeedTree::new(0).stream("count/unused")).0;
+                let Some(c) = crate::count::marker::find_marker(&img, rack) else {
+                    println!("{res:?} {standoff} {rack}: not found");
+                    continue;
+                };
+                let h = Homography::from_points(&geom.marker_plane_corners(), &c).unwrap();
+                let gray = to_gray(&img);
+                let (x0, y0, x1, y1) = face_box(gray.width(), gray.height(), &geom, &h).unwrap();
+                let face = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
+                let whole: Vec<String> = read_codes(&face, Some(&[LABEL_FORMAT])).into_iter().map(|c| c.text).collect();
+                let mut line = format!("{res:?} {standoff} rack {rack}: whole face {}", whole.len());
+                let mut union = std::collections::BTreeSet::new();
+                for f in [&[1.0][..], &[1.5], &[2.0], &[3.0], &WIDENINGS] {
+                    let t = std::time::Instant::now();
+                    let r: Vec<String> = read_face_with(&face, (x0, y0), &geom, &h, f).into_iter().map(|l| l.code.text).collect();
+                    union.extend(r.iter().cloned());
+                    line += &format!(", x{f:?}: {} ({:.0} ms)", r.len(), t.elapsed().as_secs_f64() * 1e3);
+                }
+                let wins = candidate_windows(&face, &|_, _| 33);
+                println!("{line}, union {}, windows {}", union.len(), wins.len());
+            }
+        }
     }
 }
