@@ -260,7 +260,7 @@ impl Steps<'_> {
             s.sum_y += fy as f64;
             s.bbox = [s.bbox[0].min(fx), s.bbox[1].min(fy), s.bbox[2].max(fx), s.bbox[3].max(fy)];
         }
-        let images = keep.then(|| Images { mask, masked, gray, thr, blurred, closed });
+        let images = keep.then_some(Images { mask, masked, gray, thr, blurred, closed });
         Some((comps, images))
     }
 }
