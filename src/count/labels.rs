@@ -9,11 +9,13 @@
 //! label is ink next to paper: black modules on white, the strongest contrast in
 //! the scene. The face's grey is cut into [`BLOCK_PX`]-pixel blocks, a block whose
 //! darkest and brightest pixels differ by at least [`BLOCK_CONTRAST`] is a
-//! candidate (the weakest label, paper at the renderer's least light, differs
-//! by more than 100; box colours next to one another rarely by that much), touching candidates are
-//! grouped, each group's box is widened by a label's height on every side
-//! (rxing wants the quiet zone and some surround), overlapping windows are
-//! merged, and the windows are decoded in parallel (rayon). Duplicates (one
+//! candidate (in the renderer's frames a label's paper and ink differ by more
+//! than 100 even at the least light; other strong edges pass too and only cost a
+//! decode; a low-contrast photograph could fall below it), touching candidates are
+//! grouped, and each group's box is widened on every side (rxing wants the quiet
+//! zone and some surround) by 1.5 label heights ([`WIDENINGS`]); overlapping
+//! windows are merged and decoded in parallel (rayon). A window that read nothing
+//! is decoded again at the next widening (1, 2, then 3 label heights). Duplicates (one
 //! label read twice) are dropped as before.
 //!
 //! Must not: see ground truth (the decoded text is reported, never checked here).
