@@ -8,7 +8,8 @@
 //! 2023) is rendered outside the timed closures. `two_frames_par` counts two
 //! racks' frames at once over rayon's pool (the machine's throughput on 2 cores).
 //!
-//! `cargo bench --bench count -- --measurement-time 3 --sample-size 10`
+//! `cargo bench --profile dev --bench count -- --measurement-time 3 --sample-size 10`
+//! (the README's figures; the bench profile gives the same code a release build)
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rayon::prelude::*;
