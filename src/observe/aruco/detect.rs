@@ -26,9 +26,10 @@
 //!
 //! # Where it differs from OpenCV, and why
 //!
-//! - Contours come from imageproc, which traces pixels on the image's outermost
-//!   row and column too (OpenCV treats that frame as background). Only contours
-//!   touching the image edge differ, and the 3 px border rule drops those anyway.
+//! - Contours are imageproc's (`find_contours`, reproduced in `contours`), which
+//!   traces pixels on the image's outermost row and column too (OpenCV treats that
+//!   frame as background). Only contours touching the image edge differ, and the
+//!   3 px border rule drops those anyway.
 //! - Identification: OpenCV 5.x marks the ancestors of an identified candidate but
 //!   still reads them at their own depth, and stops once its visit counter reaches
 //!   the candidate count (which the marked ancestors inflate). Here ancestors are
@@ -40,29 +41,32 @@
 //!   defaults are off; [`CornerRefinement::EdgeLines`] is the refinement offered).
 //! - Output is sorted by id (OpenCV returns candidates in its internal order).
 //!
-//! Steps 1–3 run per threshold window in parallel (rayon); the windows'
+//! Steps 1–3 run per threshold window in parallel (rayon): one integral image
+//! shared by the windows, each window's threshold written straight into the
+//! one-byte label buffer its contours are followed on; the windows'
 //! candidates are joined in window order, so the result does not depend on
 //! the thread count.
 //!
 //! Must not: do I/O, keep state between calls, or depend on anything about the
 //! scene (it sees only pixels).
 //!
-//! Backed by `imageproc`: contour following (`contours::find_contours`, Suzuki–Abe like OpenCV's
-//! `findContours`), Douglas–Peucker (`geometry::approximate_polygon_dp`, run on the
+//! Backed by `imageproc`: Douglas–Peucker (`geometry::approximate_polygon_dp`, run on the
 //! two halves of a closed contour split where OpenCV's `approxPolyDP` splits it)
 //! and Otsu's level (`contrast::otsu_level`). The adaptive threshold is written here
-//! (see [`thresholds_inv`] for why), as is the perspective removal (see
+//! (see [`thresholds_inv`] for why), as is the contour following (`contours`:
+//! imageproc's `find_contours`, Suzuki–Abe like OpenCV's `findContours`, with the
+//! same output but about 4 × faster), the perspective removal (see
 //! [`warp_marker`]: imageproc's homography was off by pixels for small markers) and
 //! the bookkeeping between the steps, after OpenCV's documented and observed
 //! behaviour (no OpenCV code is copied).
 
 use image::GrayImage;
-use imageproc::contours::find_contours;
 use imageproc::contrast::otsu_level;
 use imageproc::geometry::approximate_polygon_dp;
 use imageproc::point::Point;
 use rayon::prelude::*;
 
+use super::contours::Labels;
 use super::dictionary::{CellMasks, Dictionary};
 use super::refine;
 use crate::observe::Detection;
@@ -228,12 +232,18 @@ impl Detector {
         // One thresholded image per window, their contours in parallel (as
         // OpenCV's parallel_for_ over the windows); concatenated in window
         // order, so the candidates are the same whatever the thread count.
-        let bins = thresholds_inv(gray, &self.params.windows(), self.params.adaptive_thresh_constant);
-        let per_window: Vec<Vec<Candidate>> = bins
+        let windows = self.params.windows();
+        let Some(integral) = Integral::new(gray, &windows) else { return Vec::new() };
+        let idelta = self.params.adaptive_thresh_constant.floor() as i32;
+        let per_window: Vec<Vec<Candidate>> = windows
             .par_iter()
-            .map(|bin| {
+            .map(|&win| {
+                let mut labels = Labels::new(w as usize, h as usize);
+                for y in 0..h as usize {
+                    integral.threshold_row(win, idelta, y, 1, labels.row_mut(y));
+                }
                 let mut found = Vec::new();
-                self.find_marker_contours(bin, &mut found);
+                self.find_marker_contours(&mut labels, &mut found);
                 found
             })
             .collect();
@@ -266,19 +276,19 @@ impl Detector {
     }
 
     /// Step 2–3: contours → convex quadrilaterals that pass the size rules.
-    fn find_marker_contours(&self, bin: &GrayImage, out: &mut Vec<Candidate>) {
+    fn find_marker_contours(&self, bin: &mut Labels, out: &mut Vec<Candidate>) {
         let p = &self.params;
         let side = bin.width().max(bin.height()) as f64;
         let min_perimeter = (p.min_marker_perimeter_rate * side) as usize;
         let max_perimeter = (p.max_marker_perimeter_rate * side) as usize;
-        for contour in find_contours::<i32>(bin) {
-            let n = contour.points.len();
+        bin.trace(|points| {
+            let n = points.len();
             if n < min_perimeter.max(4) || n > max_perimeter {
-                continue;
+                return;
             }
-            let approx = approx_closed(&contour.points, (n as f64 * p.polygonal_approx_accuracy_rate).max(1e-6));
+            let approx = approx_closed(points, (n as f64 * p.polygonal_approx_accuracy_rate).max(1e-6));
             if approx.len() != 4 || !is_convex(&approx) {
-                continue;
+                return;
             }
             let min_d2 = (0..4)
                 .map(|j| {
@@ -288,11 +298,11 @@ impl Detector {
                 .fold(side * side, f64::min);
             let min_corner = n as f64 * p.min_corner_distance_rate;
             if min_d2 < min_corner * min_corner {
-                continue;
+                return;
             }
             let corners = [0, 1, 2, 3].map(|j| [approx[j].x as f64, approx[j].y as f64]);
             out.push(Candidate { perimeter: perimeter(&corners), corners });
-        }
+        });
     }
 
     /// Step 4–5: group near-duplicates, drop border groups, find the nesting.
@@ -617,64 +627,97 @@ impl GrayTables {
 /// builds a single integral image of the edge-replicated image for all windows.
 pub fn thresholds_inv(gray: &GrayImage, windows: &[u32], constant: f64) -> Vec<GrayImage> {
     let (w, h) = (gray.width() as usize, gray.height() as usize);
-    if w == 0 || h == 0 {
+    let Some(integral) = Integral::new(gray, windows) else {
         return windows.iter().map(|_| GrayImage::new(gray.width(), gray.height())).collect();
-    }
-    let pad = windows.iter().map(|&win| (win / 2) as usize).max().unwrap_or(0);
-    let (pw, ph) = (w + 2 * pad, h + 2 * pad);
-    let src = gray.as_raw();
-    // Integral image of the padded image, (pw + 1) × (ph + 1), row-major.
-    let stride = pw + 1;
-    let mut integral = vec![0u32; stride * (ph + 1)];
-    let mut prow = vec![0u32; pw];
-    for py in 0..ph {
-        let y = py.saturating_sub(pad).min(h - 1);
-        let row = &src[y * w..(y + 1) * w];
-        // The row with its ends replicated `pad` times.
-        prow[..pad].fill(row[0] as u32);
-        prow[pad + w..].fill(row[w - 1] as u32);
-        for (d, &v) in prow[pad..pad + w].iter_mut().zip(row) {
-            *d = v as u32;
-        }
-        let (done, rest) = integral.split_at_mut((py + 1) * stride);
-        let above = &done[py * stride + 1..(py + 1) * stride];
-        let mut run = 0u32;
-        // Wrapping: a window's sum is still exact modulo 2³² on huge images.
-        for ((cell, &up), &v) in rest[1..stride].iter_mut().zip(above).zip(&prow) {
-            run = run.wrapping_add(v);
-            *cell = up.wrapping_add(run);
-        }
-    }
+    };
     let idelta = constant.floor() as i32;
     windows
         .par_iter()
         .map(|&win| {
-            let r = (win / 2) as usize;
-            let k = 2 * r + 1;
-            let area = (k * k) as u32;
             let mut out = vec![0u8; w * h];
-            for y in 0..h {
-                // Window rows y − r … y + r in padded coordinates: y + pad − r … y + pad + r.
-                let top = &integral[(y + pad - r) * stride..(y + pad - r + 1) * stride];
-                let bot = &integral[(y + pad + r + 1) * stride..(y + pad + r + 2) * stride];
-                let srow = &src[y * w..(y + 1) * w];
-                let orow = &mut out[y * w..(y + 1) * w];
-                let (lo, hi) = (pad - r, pad + r + 1);
-                let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
-                let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
-                // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
-                // is odd, so the mean has no ties; no division per pixel). Both sides
-                // fit in i32 for windows below 2,000 px.
-                let two_area = 2 * area as i32;
-                for (((((o, &p), &a), &b), &c), &d) in orow.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
-                    let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d);
-                    let lhs = (p as i32 + idelta) * two_area;
-                    *o = if lhs <= (2 * sum + area) as i32 { 255 } else { 0 };
-                }
+            for (y, row) in out.chunks_exact_mut(w).enumerate() {
+                integral.threshold_row(win, idelta, y, 255, row);
             }
             GrayImage::from_raw(w as u32, h as u32, out).unwrap_or_else(|| GrayImage::new(w as u32, h as u32))
         })
         .collect()
+}
+
+/// The integral image of a grey image with its edges replicated `pad` pixels
+/// on every side (`pad` = the largest window's radius), built once and shared
+/// by the windows' thresholds ([`Integral::threshold_row`]).
+struct Integral<'a> {
+    src: &'a [u8],
+    w: usize,
+    h: usize,
+    pad: usize,
+    /// Row length of `sums`: the padded width + 1.
+    stride: usize,
+    /// (padded width + 1) × (padded height + 1), row-major; wrapping sums.
+    sums: Vec<u32>,
+}
+
+impl<'a> Integral<'a> {
+    /// `None` for an empty image.
+    fn new(gray: &'a GrayImage, windows: &[u32]) -> Option<Self> {
+        let (w, h) = (gray.width() as usize, gray.height() as usize);
+        if w == 0 || h == 0 {
+            return None;
+        }
+        let pad = windows.iter().map(|&win| (win / 2) as usize).max().unwrap_or(0);
+        let (pw, ph) = (w + 2 * pad, h + 2 * pad);
+        let src = gray.as_raw();
+        let stride = pw + 1;
+        let mut sums = vec![0u32; stride * (ph + 1)];
+        let mut prow = vec![0u32; pw];
+        for py in 0..ph {
+            let y = py.saturating_sub(pad).min(h - 1);
+            let row = &src[y * w..(y + 1) * w];
+            // The row with its ends replicated `pad` times.
+            prow[..pad].fill(row[0] as u32);
+            prow[pad + w..].fill(row[w - 1] as u32);
+            for (d, &v) in prow[pad..pad + w].iter_mut().zip(row) {
+                *d = v as u32;
+            }
+            let (done, rest) = sums.split_at_mut((py + 1) * stride);
+            let above = &done[py * stride + 1..(py + 1) * stride];
+            let mut run = 0u32;
+            // Wrapping: a window's sum is still exact modulo 2³² on huge images.
+            for ((cell, &up), &v) in rest[1..stride].iter_mut().zip(above).zip(&prow) {
+                run = run.wrapping_add(v);
+                *cell = up.wrapping_add(run);
+            }
+        }
+        Some(Integral { src, w, h, pad, stride, sums })
+    }
+
+    /// Row `y` of the inverted threshold for window `win` (odd, at most 2 × `pad`
+    /// + 1) into `out` (`w` long): `fg` where the pixel is at least `idelta`
+    /// below its window's rounded mean, else 0.
+    fn threshold_row(&self, win: u32, idelta: i32, y: usize, fg: u8, out: &mut [u8]) {
+        let (w, pad, stride) = (self.w, self.pad, self.stride);
+        debug_assert!(y < self.h);
+        let r = ((win / 2) as usize).min(pad);
+        let k = 2 * r + 1;
+        let area = (k * k) as u32;
+        let integral = &self.sums;
+        // Window rows y − r … y + r in padded coordinates: y + pad − r … y + pad + r.
+        let top = &integral[(y + pad - r) * stride..(y + pad - r + 1) * stride];
+        let bot = &integral[(y + pad + r + 1) * stride..(y + pad + r + 2) * stride];
+        let srow = &self.src[y * w..(y + 1) * w];
+        let (lo, hi) = (pad - r, pad + r + 1);
+        let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
+        let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
+        // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
+        // is odd, so the mean has no ties; no division per pixel). Both sides
+        // fit in i32 for windows below 2,000 px.
+        let two_area = 2 * area as i32;
+        for (((((o, &p), &a), &b), &c), &d) in out[..w].iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
+            let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d);
+            let lhs = (p as i32 + idelta) * two_area;
+            *o = if lhs <= (2 * sum + area) as i32 { fg } else { 0 };
+        }
+    }
 }
 
 /// One inverted adaptive threshold (see [`thresholds_inv`]).

@@ -4,15 +4,17 @@
 //! `assets/aruco/DICT_6X6_250.txt`, their rotations, the Hamming match), the
 //! detector (`detect`: OpenCV's `ArucoDetector` pipeline and defaults, grayscale
 //! image → [`Detection`](crate::observe::Detection)s) and its optional sub-pixel
-//! corner refinement (`refine`).
+//! corner refinement (`refine`); the border following the detector runs on each
+//! thresholded image (`contours`).
 //!
 //! Must not: do I/O (the CLI reads and writes images), know the scene (it sees only
 //! pixels), or draw random numbers.
 //!
-//! Backed by `imageproc` for the image operations it has (adaptive threshold,
-//! contours, Douglas–Peucker, perspective warp, Otsu) and by plain Rust for the
-//! rest; see each module's header.
+//! Backed by `imageproc` for some image operations (Douglas–Peucker, Otsu) and by
+//! plain Rust for the rest (adaptive threshold, contours, perspective warp, where
+//! imageproc was slower or differed from OpenCV); see each module's header.
 
+mod contours;
 pub mod detect;
 pub mod dictionary;
 pub mod refine;

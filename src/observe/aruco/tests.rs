@@ -510,7 +510,14 @@ fn profile_stages() {
     for b in &bins {
         n += imageproc::contours::find_contours::<i32>(b).len();
     }
-    eprintln!("contours x3 {:?}/frame ({} contours/frame)", t.elapsed() / 16, n / 16);
+    eprintln!("imageproc find_contours x3 {:?}/frame ({} contours/frame)", t.elapsed() / 16, n / 16);
+    let t = Instant::now();
+    let mut m = 0;
+    for b in &bins {
+        super::contours::Labels::from_image(b).trace(|_| m += 1);
+    }
+    assert_eq!(m, n);
+    eprintln!("contours::Labels (from the 0/255 image) x3 {:?}/frame", t.elapsed() / 16);
     let t = Instant::now();
     for img in &imgs {
         let _ = d.detect(img);
