@@ -63,10 +63,12 @@ pub(super) fn open_image(path: &Path, max_pixels: u64) -> Result<image::DynamicI
 }
 
 /// [`open_image`], as the 8-bit grey image the detectors read (OpenCV's
-/// weights for colour; a grey file as it is).
+/// weights for colour; a grey file as it is). An 8-bit RGB file is converted
+/// in place of a copy (`to_rgb8` would duplicate 48 MB for a 16 MP photo).
 pub(super) fn open_gray(path: &Path, max_pixels: u64) -> Result<image::GrayImage, String> {
     Ok(match open_image(path, max_pixels)? {
         image::DynamicImage::ImageLuma8(g) => g,
+        image::DynamicImage::ImageRgb8(rgb) => to_gray(&rgb),
         other => to_gray(&other.to_rgb8()),
     })
 }

@@ -578,41 +578,43 @@ fn warp_marker(gray: &GrayImage, corners: &[[f64; 2]; 4], size: usize) -> Option
 /// (`image`'s `to_luma8` uses the BT.709 weights instead.)
 ///
 /// The value is `(0.299 r + 0.587 g + 0.114 b).round()` in f32, bit for bit
-/// (a test checks all 2²⁴ colours): the three products come from tables (the
-/// same f32 products), summed in the same order, and rounded half away from
-/// zero by truncating and comparing the exact remainder with 0.5 (no libm
-/// `roundf` call per pixel).
+/// (a test checks all 2²⁴ colours): the same f32 products summed in the same
+/// order, rounded half away from zero by truncating and comparing the exact
+/// remainder with 0.5 (no libm `roundf` call), in a branch-free loop over
+/// blocks of pixels that the compiler vectorises (about 4 × the per-pixel
+/// table lookups this replaced).
 pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     let (w, h) = rgb.dimensions();
-    let out: Vec<u8> = rgb.as_raw().chunks_exact(3).map(|p| GRAY_TABLES.gray(p[0], p[1], p[2])).collect();
+    let raw = rgb.as_raw();
+    let mut out = vec![0u8; raw.len() / 3];
+    const BLOCK: usize = 16;
+    let mut outs = out.chunks_exact_mut(BLOCK);
+    let mut ins = raw.chunks_exact(3 * BLOCK);
+    for (o, px) in (&mut outs).zip(&mut ins) {
+        // De-interleaved first, so the arithmetic runs on whole vectors.
+        let (mut r, mut g, mut b) = ([0u8; BLOCK], [0u8; BLOCK], [0u8; BLOCK]);
+        for (k, p) in px.chunks_exact(3).enumerate() {
+            (r[k], g[k], b[k]) = (p[0], p[1], p[2]);
+        }
+        for (k, o) in o.iter_mut().enumerate() {
+            *o = gray_px(r[k], g[k], b[k]);
+        }
+    }
+    for (o, p) in outs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
+        *o = gray_px(p[0], p[1], p[2]);
+    }
     GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
-/// The weighted channels of [`to_gray`], one table per channel.
-struct GrayTables([[f32; 256]; 3]);
-
-const fn weighted(wt: f32) -> [f32; 256] {
-    let mut t = [0.0f32; 256];
-    let mut i = 0;
-    while i < 256 {
-        t[i] = wt * i as f32;
-        i += 1;
-    }
-    t
-}
-
-static GRAY_TABLES: GrayTables = GrayTables([weighted(0.299), weighted(0.587), weighted(0.114)]);
-
-impl GrayTables {
-    #[inline]
-    fn gray(&self, r: u8, g: u8, b: u8) -> u8 {
-        let v = self.0[0][r as usize] + self.0[1][g as usize] + self.0[2][b as usize];
-        // v is in [0, 256): truncation is the floor, v − floor(v) is exact
-        // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
-        let t = v as i32;
-        let up = i32::from(v - t as f32 >= 0.5);
-        (t + up).clamp(0, 255) as u8
-    }
+/// One pixel of [`to_gray`].
+#[inline(always)]
+fn gray_px(r: u8, g: u8, b: u8) -> u8 {
+    let v = 0.299f32 * r as f32 + 0.587f32 * g as f32 + 0.114f32 * b as f32;
+    // v is in [0, 256): truncation is the floor, v − floor(v) is exact
+    // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
+    let t = v as i32;
+    let up = i32::from(v - t as f32 >= 0.5);
+    t.wrapping_add(up).clamp(0, 255) as u8
 }
 
 /// Inverted adaptive mean thresholds for several windows at once: per window, 255
@@ -709,13 +711,26 @@ impl<'a> Integral<'a> {
         let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
         let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
         // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
-        // is odd, so the mean has no ties; no division per pixel). Both sides
-        // fit in i32 for windows below 2,000 px.
-        let two_area = 2 * area as i32;
-        for (((((o, &p), &a), &b), &c), &d) in out[..w].iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
-            let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d);
-            let lhs = (p as i32 + idelta) * two_area;
-            *o = if lhs <= (2 * sum + area) as i32 { fg } else { 0 };
+        // is odd, so the mean has no ties; no division per pixel). δ outside
+        // [−256, 256] decides the same as its nearest end (0 ≤ p, mean ≤ 255), so
+        // it is clamped there; then both sides fit in i32 (|lhs|, rhs ≤ 1,024 ×
+        // area < 2³¹) for windows up to 1,447 px, and the loop is plain wrapping
+        // arithmetic the compiler vectorises. Larger windows take i64.
+        let delta = idelta.clamp(-256, 256);
+        let out = &mut out[..w];
+        if area <= 2_000_000 {
+            let (two_area, area) = (2 * area as i32, area as i32);
+            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
+                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i32;
+                let lhs = (p as i32 + delta).wrapping_mul(two_area);
+                *o = if lhs <= sum.wrapping_mul(2).wrapping_add(area) { fg } else { 0 };
+            }
+        } else {
+            let (two_area, area) = (2 * area as i64, area as i64);
+            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
+                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i64;
+                *o = if (p as i64 + delta as i64) * two_area <= 2 * sum + area { fg } else { 0 };
+            }
         }
     }
 }
@@ -851,22 +866,25 @@ mod tests {
     }
 
     #[test]
-    fn grey_tables_equal_the_per_pixel_formula_for_every_colour() {
+    fn grey_equals_the_per_pixel_formula_for_every_colour() {
         // The formula `to_gray` used before its tables, on all 2²⁴ colours.
         let formula = |r: u8, g: u8, b: u8| (0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32).round().clamp(0.0, 255.0) as u8;
         let mut differ = 0u32;
         for r in 0..=255u8 {
             for g in 0..=255u8 {
                 for b in 0..=255u8 {
-                    differ += u32::from(GRAY_TABLES.gray(r, g, b) != formula(r, g, b));
+                    differ += u32::from(gray_px(r, g, b) != formula(r, g, b));
                 }
             }
         }
         assert_eq!(differ, 0);
-        let img = image::RgbImage::from_fn(3, 2, |x, y| image::Rgb([(x * 90) as u8, (y * 200) as u8, 37]));
-        let g = to_gray(&img);
-        assert_eq!(g.dimensions(), (3, 2));
-        assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
+        // Sizes around the 16-pixel blocks, so the remainder is checked too.
+        for (w, h) in [(3, 2), (16, 1), (17, 3), (33, 5)] {
+            let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 90 + y) as u8, (y * 200 + x * 7) as u8, (37 * x) as u8]));
+            let g = to_gray(&img);
+            assert_eq!(g.dimensions(), (w, h));
+            assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
+        }
     }
 
     #[test]
@@ -914,6 +932,34 @@ mod tests {
                     let mean = (sum as f64 / (win * win) as f64).round() as i64;
                     let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - 7;
                     assert_eq!(outs[k].get_pixel(x as u32, y as u32)[0] == 255, fg, "win {win} at ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn threshold_matches_brute_force_for_extreme_constants_and_a_huge_window() {
+        // Constants beyond ±256 (clamped inside) and a window over 1,447 px (the
+        // i64 path), against the replicated-border mean computed per source pixel:
+        // pixel (j, i) counts as often as the window's rows and columns clamp to it.
+        let (w, h) = (23usize, 17usize);
+        let img = GrayImage::from_fn(w as u32, h as u32, |x, y| Luma([((x * 53 + y * 29 + x * y * 11) % 256) as u8]));
+        for (win, constant) in [(3u32, 300.0), (13, -300.0), (23, 255.0), (23, -255.0), (1501, 7.0), (1501, -1.0)] {
+            let out = threshold_inv(&img, win, constant);
+            let r = (win / 2) as i64;
+            let count = |c: i64, j: usize, n: usize| (-r..=r).filter(|&d| (c + d).clamp(0, n as i64 - 1) as usize == j).count() as i64;
+            for y in 0..h {
+                for x in 0..w {
+                    let mut sum = 0i64;
+                    for i in 0..h {
+                        let cy = count(y as i64, i, h);
+                        for j in 0..w {
+                            sum += cy * count(x as i64, j, w) * img.get_pixel(j as u32, i as u32)[0] as i64;
+                        }
+                    }
+                    let mean = (sum as f64 / (win as f64 * win as f64)).round() as i64;
+                    let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - constant.floor() as i64;
+                    assert_eq!(out.get_pixel(x as u32, y as u32)[0] == 255, fg, "win {win}, C {constant} at ({x}, {y})");
                 }
             }
         }
