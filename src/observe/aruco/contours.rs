@@ -83,6 +83,12 @@ impl Labels {
 
     /// Follows every border, in imageproc's raster order, calling `f` with its
     /// points (image coordinates). Marks the buffer as it goes (call once).
+    ///
+    /// Only the two ends of a row's foreground runs can start a border (an outer
+    /// one needs background on the left, a hole one on the right), and following
+    /// a border never changes which pixels are background, so each row is
+    /// scanned for its runs eight pixels at a time and only their ends are
+    /// tried, in the order imageproc tries every pixel.
     pub(super) fn trace(&mut self, mut f: impl FnMut(&[Point<i32>])) {
         let (w, h) = (self.w, self.h);
         if w == 0 || h == 0 {
@@ -97,71 +103,104 @@ impl Labels {
             let row = (y + 1) * stride + 1;
             let mut x = 0;
             while x < w {
-                let idx = row + x;
-                let v = lab[idx];
-                if v == BG {
-                    x += 1;
-                    continue;
+                // The next run: its first pixel `x`, its last `e`.
+                x = next_run_edge(&lab[row..row + w], x, true);
+                if x >= w {
+                    break;
                 }
-                // imageproc: an outer border starts at an unvisited pixel with background
-                // on its left (never in column 0); a hole border at a pixel not on a
-                // right-hand edge with background on its right (never in the last column).
-                let start = if v == FG && x > 0 && lab[idx - 1] == BG {
-                    0
-                } else if v != NEG && x + 1 < w && lab[idx + 1] == BG {
-                    EAST
-                } else {
-                    x += 1;
-                    continue;
-                };
-                points.clear();
-                // The first non-background neighbour clockwise from the start side.
-                let first = (0..8).map(|k| (start + k) & 7).find(|&d| lab[at(idx, off[d])] != BG);
-                match first {
-                    None => {
-                        points.push(Point::new(x as i32, y as i32));
-                        lab[idx] = NEG;
-                    }
-                    Some(d1) => {
-                        let pos1 = at(idx, off[d1]);
-                        let (mut p3, mut x3, mut y3) = (idx, x as i32, y as i32);
-                        // Direction from the current pixel to the previous one.
-                        let mut back = d1;
-                        loop {
-                            points.push(Point::new(x3, y3));
-                            // Counter-clockwise from just after the previous pixel (that
-                            // one last); a background east neighbour passed on the way
-                            // makes this pixel a right-hand edge.
-                            let mut right = false;
-                            let mut d4 = back;
-                            for k in 1..=8 {
-                                let d = (back + 8 - k) & 7;
-                                if lab[at(p3, off[d])] != BG {
-                                    d4 = d;
-                                    break;
-                                }
-                                right |= d == EAST;
-                            }
-                            if right || x3 as usize + 1 == w {
-                                lab[p3] = NEG;
-                            } else if lab[p3] == FG {
-                                lab[p3] = POS;
-                            }
-                            let p4 = at(p3, off[d4]);
-                            if p4 == idx && p3 == pos1 {
-                                break;
-                            }
-                            back = (d4 + 4) & 7;
-                            p3 = p4;
-                            x3 += DX[d4];
-                            y3 += DY[d4];
-                        }
-                    }
+                let e = next_run_edge(&lab[row..row + w], x, false) - 1;
+                if border_from(lab, &off, w, x, y, &mut points) {
+                    f(&points);
                 }
-                f(&points);
-                x += 1;
+                if e > x && border_from(lab, &off, w, e, y, &mut points) {
+                    f(&points);
+                }
+                x = e + 1;
             }
         }
+    }
+}
+
+/// The first index from `x` on whose pixel is foreground (`fg`) or background
+/// (`!fg`), or `row.len()`; eight pixels per step where the row allows.
+#[inline]
+fn next_run_edge(row: &[u8], mut x: usize, fg: bool) -> usize {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    while x + 8 <= row.len() {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(&row[x..x + 8]);
+        let v = u64::from_le_bytes(b);
+        // Labels are 0…3: a zero byte is one with neither of its two low bits set.
+        let zero_bytes = !(v | (v >> 1)) & ONES;
+        let hits = if fg { !zero_bytes & ONES } else { zero_bytes };
+        if hits != 0 {
+            return x + (hits.trailing_zeros() / 8) as usize;
+        }
+        x += 8;
+    }
+    while x < row.len() && (row[x] != BG) != fg {
+        x += 1;
+    }
+    x
+}
+
+/// Tries pixel (x, y) as imageproc does: follows the border starting there, if
+/// one does, into `points` (true), else leaves the labels as they are (false).
+#[inline]
+fn border_from(lab: &mut [u8], off: &[isize; 8], w: usize, x: usize, y: usize, points: &mut Vec<Point<i32>>) -> bool {
+    let idx = (y + 1) * (w + 2) + 1 + x;
+    let v = lab[idx];
+    // imageproc: an outer border starts at an unvisited pixel with background
+    // on its left (never in column 0); a hole border at a pixel not on a
+    // right-hand edge with background on its right (never in the last column).
+    let start = if v == FG && x > 0 && lab[idx - 1] == BG {
+        0
+    } else if v != BG && v != NEG && x + 1 < w && lab[idx + 1] == BG {
+        EAST
+    } else {
+        return false;
+    };
+    points.clear();
+    // The first non-background neighbour clockwise from the start side.
+    let first = (0..8).map(|k| (start + k) & 7).find(|&d| lab[at(idx, off[d])] != BG);
+    let Some(d1) = first else {
+        points.push(Point::new(x as i32, y as i32));
+        lab[idx] = NEG;
+        return true;
+    };
+    let pos1 = at(idx, off[d1]);
+    let (mut p3, mut x3, mut y3) = (idx, x as i32, y as i32);
+    let last = w as i32 - 1;
+    // Direction from the current pixel to the previous one.
+    let mut back = d1;
+    loop {
+        points.push(Point::new(x3, y3));
+        // Counter-clockwise from just after the previous pixel (that one last);
+        // a background east neighbour passed on the way makes this pixel a
+        // right-hand edge.
+        let mut right = false;
+        let mut d4 = back;
+        for k in 1..=8 {
+            let d = (back + 8 - k) & 7;
+            if lab[at(p3, off[d])] != BG {
+                d4 = d;
+                break;
+            }
+            right |= d == EAST;
+        }
+        if right || x3 == last {
+            lab[p3] = NEG;
+        } else if lab[p3] == FG {
+            lab[p3] = POS;
+        }
+        let p4 = at(p3, off[d4]);
+        if p4 == idx && p3 == pos1 {
+            return true;
+        }
+        back = (d4 + 4) & 7;
+        p3 = p4;
+        x3 = x3.wrapping_add(DX[d4]);
+        y3 = y3.wrapping_add(DY[d4]);
     }
 }
 
@@ -192,7 +231,8 @@ mod tests {
         let mut u = |lo: f64, hi: f64| crate::rng::uniform(&mut rng, lo, hi);
         let mut total = 0;
         for case in 0..400 {
-            let (w, h) = (u(1.0, 40.0) as u32, u(1.0, 30.0) as u32);
+            // Widths past several eight-pixel words, so the run scan's words and tails both run.
+            let (w, h) = (u(1.0, if case % 4 == 0 { 90.0 } else { 40.0 }) as u32, u(1.0, 30.0) as u32);
             let density = u(0.05, 0.95);
             // Some images as blobs (a coarse random grid upsampled), most as noise.
             let cell = if case % 3 == 0 { u(2.0, 6.0) as u32 } else { 1 };
