@@ -581,12 +581,20 @@ fn warp_marker(gray: &GrayImage, corners: &[[f64; 2]; 4], size: usize) -> Option
 /// (a test checks all 2²⁴ colours): the same f32 products summed in the same
 /// order, rounded half away from zero by truncating and comparing the exact
 /// remainder with 0.5 (no libm `roundf` call), in a branch-free loop over
-/// blocks of pixels that the compiler vectorises (about 4 × the per-pixel
-/// table lookups this replaced).
+/// blocks of pixels that the compiler partly vectorises (about 2 × the
+/// per-pixel table lookups this replaced), in bands over rayon's pool.
 pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     let (w, h) = rgb.dimensions();
     let raw = rgb.as_raw();
     let mut out = vec![0u8; raw.len() / 3];
+    // Bands of 64 K pixels over rayon's pool (a 16 MP photo is 250 bands).
+    const BAND: usize = 1 << 16;
+    out.par_chunks_mut(BAND).zip(raw.par_chunks(3 * BAND)).for_each(|(o, i)| gray_band(i, o));
+    GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
+}
+
+/// [`to_gray`] of the interleaved RGB pixels `raw` into `out`.
+fn gray_band(raw: &[u8], out: &mut [u8]) {
     const BLOCK: usize = 16;
     let mut outs = out.chunks_exact_mut(BLOCK);
     let mut ins = raw.chunks_exact(3 * BLOCK);
@@ -603,7 +611,6 @@ pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     for (o, p) in outs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
         *o = gray_px(p[0], p[1], p[2]);
     }
-    GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
 /// One pixel of [`to_gray`].
@@ -878,8 +885,8 @@ mod tests {
             }
         }
         assert_eq!(differ, 0);
-        // Sizes around the 16-pixel blocks, so the remainder is checked too.
-        for (w, h) in [(3, 2), (16, 1), (17, 3), (33, 5)] {
+        // Sizes around the 16-pixel blocks and past one 64 K band, so the remainders are checked too.
+        for (w, h) in [(3, 2), (16, 1), (17, 3), (33, 5), (300, 250)] {
             let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 90 + y) as u8, (y * 200 + x * 7) as u8, (37 * x) as u8]));
             let g = to_gray(&img);
             assert_eq!(g.dimensions(), (w, h));
