@@ -1,5 +1,7 @@
 //! Throughput of the image chain at 640×480 (the default camera): rendering a
-//! frame, detecting markers in it, and both, on frames of the default flights.
+//! frame, detecting markers in it, and both, on frames of the default flights;
+//! and detection alone on one 16 MP frame (4608×3456, the size of the largest
+//! real photo `scripts/aruco_speed.py` compares with OpenCV).
 //!
 //! Each iteration processes a batch of `BATCH` frames in parallel over rayon's
 //! pool (as a dataset run would, one frame per task); criterion's throughput is in
@@ -57,5 +59,21 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_16mp(c: &mut Criterion) {
+    let seeds = SeedTree::new(2023);
+    let world = Warehouse::build(&WorldConfig::default(), &mut seeds.stream("sim/world")).expect("default world");
+    let camera = Camera::new(&CameraConfig { resolution_px: [4608, 3456], ..CameraConfig::default() });
+    let renderer = Renderer::new(&world, &camera, RenderOptions::default());
+    let flight = simulate_flight(&world, &FlightConfig::default(), &mut seeds.stream("sim/flight/0"), 0).expect("default flight");
+    let pose = flight.frames.iter().map(|f| f.pose).find(|p| !renderer.truth(p).is_empty()).expect("a frame with a marker");
+    let image = renderer.render_gray(&pose, &mut SeedTree::new(0).stream("n")).0;
+    let detector = Detector::default();
+    let mut g = c.benchmark_group("observe_16mp");
+    g.throughput(Throughput::Elements(1));
+    g.sample_size(10);
+    g.bench_function("detect", |b| b.iter(|| detector.detect(&image).len()));
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_16mp);
 criterion_main!(benches);

@@ -9,8 +9,9 @@
 //!
 //! Owns: [`Labels`] (the framed 0/1 buffer the adaptive threshold writes into)
 //! and [`Labels::trace`] (Suzuki–Abe border following with imageproc's rules,
-//! including its quirks: a border never starts at an outer border in column 0,
-//! and a pixel in the last column always closes a border).
+//! including its quirks: an outer border never starts in column 0, a hole
+//! border never in the last column, and a pixel in the last column is always
+//! marked as a right-hand edge).
 //!
 //! Must not: know about markers (it returns every border; the detector filters
 //! them), or keep state between images. Border types and parents are not
@@ -23,7 +24,6 @@
 //! negative mark (a right-hand edge). Those four states are kept here.
 //! A test checks the borders equal imageproc's on random and rendered images.
 
-use image::GrayImage;
 use imageproc::point::Point;
 
 /// Background.
@@ -55,8 +55,10 @@ impl Labels {
         Labels { w, h, buf: vec![BG; (w + 2) * (h + 2)] }
     }
 
-    /// Foreground where `img` is non-zero (as `find_contours`).
-    pub(super) fn from_image(img: &GrayImage) -> Self {
+    /// Foreground where `img` is non-zero (as `find_contours`): for the tests
+    /// that compare with imageproc (the detector writes its rows directly).
+    #[cfg(test)]
+    pub(super) fn from_image(img: &image::GrayImage) -> Self {
         let (w, h) = (img.width() as usize, img.height() as usize);
         let mut l = Labels::new(w, h);
         for (y, row) in img.as_raw().chunks_exact(w.max(1)).enumerate().take(h) {
@@ -213,7 +215,7 @@ fn at(idx: usize, off: isize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::Luma;
+    use image::{GrayImage, Luma};
 
     fn ours(img: &GrayImage) -> Vec<Vec<Point<i32>>> {
         let mut out = Vec::new();

@@ -55,7 +55,7 @@
 //! and Otsu's level (`contrast::otsu_level`). The adaptive threshold is written here
 //! (see [`thresholds_inv`] for why), as is the contour following (`contours`:
 //! imageproc's `find_contours`, Suzuki–Abe like OpenCV's `findContours`, with the
-//! same output but about 4 × faster), the perspective removal (see
+//! same output but about 5 × faster), the perspective removal (see
 //! [`warp_marker`]: imageproc's homography was off by pixels for small markers) and
 //! the bookkeeping between the steps, after OpenCV's documented and observed
 //! behaviour (no OpenCV code is copied).
@@ -700,9 +700,9 @@ impl<'a> Integral<'a> {
         Some(Integral { src, w, h, pad, stride, sums })
     }
 
-    /// Row `y` of the inverted threshold for window `win` (odd, at most 2 × `pad`
-    /// + 1) into `out` (`w` long): `fg` where the pixel is at least `idelta`
-    /// below its window's rounded mean, else 0.
+    /// Row `y` of the inverted threshold for window `win` (odd, at most
+    /// 2 `pad` + 1) into `out` (`w` long): `fg` where the pixel is at least
+    /// `idelta` below its window's rounded mean, else 0.
     fn threshold_row(&self, win: u32, idelta: i32, y: usize, fg: u8, out: &mut [u8]) {
         let (w, pad, stride) = (self.w, self.pad, self.stride);
         debug_assert!(y < self.h);
