@@ -26,9 +26,10 @@
 //!
 //! # Where it differs from OpenCV, and why
 //!
-//! - Contours come from imageproc, which traces pixels on the image's outermost
-//!   row and column too (OpenCV treats that frame as background). Only contours
-//!   touching the image edge differ, and the 3 px border rule drops those anyway.
+//! - Contours are imageproc's (`find_contours`, reproduced in `contours`), which
+//!   traces pixels on the image's outermost row and column too (OpenCV treats that
+//!   frame as background). Only contours touching the image edge differ, and the
+//!   3 px border rule drops those anyway.
 //! - Identification: OpenCV 5.x marks the ancestors of an identified candidate but
 //!   still reads them at their own depth, and stops once its visit counter reaches
 //!   the candidate count (which the marked ancestors inflate). Here ancestors are
@@ -40,29 +41,32 @@
 //!   defaults are off; [`CornerRefinement::EdgeLines`] is the refinement offered).
 //! - Output is sorted by id (OpenCV returns candidates in its internal order).
 //!
-//! Steps 1–3 run per threshold window in parallel (rayon); the windows'
+//! Steps 1–3 run per threshold window in parallel (rayon): one integral image
+//! shared by the windows, each window's threshold written straight into the
+//! one-byte label buffer its contours are followed on; the windows'
 //! candidates are joined in window order, so the result does not depend on
 //! the thread count.
 //!
 //! Must not: do I/O, keep state between calls, or depend on anything about the
 //! scene (it sees only pixels).
 //!
-//! Backed by `imageproc`: contour following (`contours::find_contours`, Suzuki–Abe like OpenCV's
-//! `findContours`), Douglas–Peucker (`geometry::approximate_polygon_dp`, run on the
+//! Backed by `imageproc`: Douglas–Peucker (`geometry::approximate_polygon_dp`, run on the
 //! two halves of a closed contour split where OpenCV's `approxPolyDP` splits it)
 //! and Otsu's level (`contrast::otsu_level`). The adaptive threshold is written here
-//! (see [`thresholds_inv`] for why), as is the perspective removal (see
+//! (see [`thresholds_inv`] for why), as is the contour following (`contours`:
+//! imageproc's `find_contours`, Suzuki–Abe like OpenCV's `findContours`, with the
+//! same output but about 5 × faster), the perspective removal (see
 //! [`warp_marker`]: imageproc's homography was off by pixels for small markers) and
 //! the bookkeeping between the steps, after OpenCV's documented and observed
 //! behaviour (no OpenCV code is copied).
 
 use image::GrayImage;
-use imageproc::contours::find_contours;
 use imageproc::contrast::otsu_level;
 use imageproc::geometry::approximate_polygon_dp;
 use imageproc::point::Point;
 use rayon::prelude::*;
 
+use super::contours::Labels;
 use super::dictionary::{CellMasks, Dictionary};
 use super::refine;
 use crate::observe::Detection;
@@ -228,12 +232,18 @@ impl Detector {
         // One thresholded image per window, their contours in parallel (as
         // OpenCV's parallel_for_ over the windows); concatenated in window
         // order, so the candidates are the same whatever the thread count.
-        let bins = thresholds_inv(gray, &self.params.windows(), self.params.adaptive_thresh_constant);
-        let per_window: Vec<Vec<Candidate>> = bins
+        let windows = self.params.windows();
+        let Some(integral) = Integral::new(gray, &windows) else { return Vec::new() };
+        let idelta = self.params.adaptive_thresh_constant.floor() as i32;
+        let per_window: Vec<Vec<Candidate>> = windows
             .par_iter()
-            .map(|bin| {
+            .map(|&win| {
+                let mut labels = Labels::new(w as usize, h as usize);
+                for y in 0..h as usize {
+                    integral.threshold_row(win, idelta, y, 1, labels.row_mut(y));
+                }
                 let mut found = Vec::new();
-                self.find_marker_contours(bin, &mut found);
+                self.find_marker_contours(&mut labels, &mut found);
                 found
             })
             .collect();
@@ -266,19 +276,19 @@ impl Detector {
     }
 
     /// Step 2–3: contours → convex quadrilaterals that pass the size rules.
-    fn find_marker_contours(&self, bin: &GrayImage, out: &mut Vec<Candidate>) {
+    fn find_marker_contours(&self, bin: &mut Labels, out: &mut Vec<Candidate>) {
         let p = &self.params;
         let side = bin.width().max(bin.height()) as f64;
         let min_perimeter = (p.min_marker_perimeter_rate * side) as usize;
         let max_perimeter = (p.max_marker_perimeter_rate * side) as usize;
-        for contour in find_contours::<i32>(bin) {
-            let n = contour.points.len();
+        bin.trace(|points| {
+            let n = points.len();
             if n < min_perimeter.max(4) || n > max_perimeter {
-                continue;
+                return;
             }
-            let approx = approx_closed(&contour.points, (n as f64 * p.polygonal_approx_accuracy_rate).max(1e-6));
+            let approx = approx_closed(points, (n as f64 * p.polygonal_approx_accuracy_rate).max(1e-6));
             if approx.len() != 4 || !is_convex(&approx) {
-                continue;
+                return;
             }
             let min_d2 = (0..4)
                 .map(|j| {
@@ -288,11 +298,11 @@ impl Detector {
                 .fold(side * side, f64::min);
             let min_corner = n as f64 * p.min_corner_distance_rate;
             if min_d2 < min_corner * min_corner {
-                continue;
+                return;
             }
             let corners = [0, 1, 2, 3].map(|j| [approx[j].x as f64, approx[j].y as f64]);
             out.push(Candidate { perimeter: perimeter(&corners), corners });
-        }
+        });
     }
 
     /// Step 4–5: group near-duplicates, drop border groups, find the nesting.
@@ -568,41 +578,50 @@ fn warp_marker(gray: &GrayImage, corners: &[[f64; 2]; 4], size: usize) -> Option
 /// (`image`'s `to_luma8` uses the BT.709 weights instead.)
 ///
 /// The value is `(0.299 r + 0.587 g + 0.114 b).round()` in f32, bit for bit
-/// (a test checks all 2²⁴ colours): the three products come from tables (the
-/// same f32 products), summed in the same order, and rounded half away from
-/// zero by truncating and comparing the exact remainder with 0.5 (no libm
-/// `roundf` call per pixel).
+/// (a test checks all 2²⁴ colours): the same f32 products summed in the same
+/// order, rounded half away from zero by truncating and comparing the exact
+/// remainder with 0.5 (no libm `roundf` call), in a branch-free loop over
+/// blocks of pixels that the compiler partly vectorises (about 2 × the
+/// per-pixel table lookups this replaced), in bands over rayon's pool.
 pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     let (w, h) = rgb.dimensions();
-    let out: Vec<u8> = rgb.as_raw().chunks_exact(3).map(|p| GRAY_TABLES.gray(p[0], p[1], p[2])).collect();
+    let raw = rgb.as_raw();
+    let mut out = vec![0u8; raw.len() / 3];
+    // Bands of 64 K pixels over rayon's pool (a 16 MP photo is 250 bands).
+    const BAND: usize = 1 << 16;
+    out.par_chunks_mut(BAND).zip(raw.par_chunks(3 * BAND)).for_each(|(o, i)| gray_band(i, o));
     GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
-/// The weighted channels of [`to_gray`], one table per channel.
-struct GrayTables([[f32; 256]; 3]);
-
-const fn weighted(wt: f32) -> [f32; 256] {
-    let mut t = [0.0f32; 256];
-    let mut i = 0;
-    while i < 256 {
-        t[i] = wt * i as f32;
-        i += 1;
+/// [`to_gray`] of the interleaved RGB pixels `raw` into `out`.
+fn gray_band(raw: &[u8], out: &mut [u8]) {
+    const BLOCK: usize = 16;
+    let mut outs = out.chunks_exact_mut(BLOCK);
+    let mut ins = raw.chunks_exact(3 * BLOCK);
+    for (o, px) in (&mut outs).zip(&mut ins) {
+        // De-interleaved first, so the arithmetic runs on whole vectors.
+        let (mut r, mut g, mut b) = ([0u8; BLOCK], [0u8; BLOCK], [0u8; BLOCK]);
+        for (k, p) in px.chunks_exact(3).enumerate() {
+            (r[k], g[k], b[k]) = (p[0], p[1], p[2]);
+        }
+        for (k, o) in o.iter_mut().enumerate() {
+            *o = gray_px(r[k], g[k], b[k]);
+        }
     }
-    t
+    for (o, p) in outs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
+        *o = gray_px(p[0], p[1], p[2]);
+    }
 }
 
-static GRAY_TABLES: GrayTables = GrayTables([weighted(0.299), weighted(0.587), weighted(0.114)]);
-
-impl GrayTables {
-    #[inline]
-    fn gray(&self, r: u8, g: u8, b: u8) -> u8 {
-        let v = self.0[0][r as usize] + self.0[1][g as usize] + self.0[2][b as usize];
-        // v is in [0, 256): truncation is the floor, v − floor(v) is exact
-        // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
-        let t = v as i32;
-        let up = i32::from(v - t as f32 >= 0.5);
-        (t + up).clamp(0, 255) as u8
-    }
+/// One pixel of [`to_gray`].
+#[inline(always)]
+fn gray_px(r: u8, g: u8, b: u8) -> u8 {
+    let v = 0.299f32 * r as f32 + 0.587f32 * g as f32 + 0.114f32 * b as f32;
+    // v is in [0, 256): truncation is the floor, v − floor(v) is exact
+    // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
+    let t = v as i32;
+    let up = i32::from(v - t as f32 >= 0.5);
+    t.wrapping_add(up).clamp(0, 255) as u8
 }
 
 /// Inverted adaptive mean thresholds for several windows at once: per window, 255
@@ -617,64 +636,110 @@ impl GrayTables {
 /// builds a single integral image of the edge-replicated image for all windows.
 pub fn thresholds_inv(gray: &GrayImage, windows: &[u32], constant: f64) -> Vec<GrayImage> {
     let (w, h) = (gray.width() as usize, gray.height() as usize);
-    if w == 0 || h == 0 {
+    let Some(integral) = Integral::new(gray, windows) else {
         return windows.iter().map(|_| GrayImage::new(gray.width(), gray.height())).collect();
-    }
-    let pad = windows.iter().map(|&win| (win / 2) as usize).max().unwrap_or(0);
-    let (pw, ph) = (w + 2 * pad, h + 2 * pad);
-    let src = gray.as_raw();
-    // Integral image of the padded image, (pw + 1) × (ph + 1), row-major.
-    let stride = pw + 1;
-    let mut integral = vec![0u32; stride * (ph + 1)];
-    let mut prow = vec![0u32; pw];
-    for py in 0..ph {
-        let y = py.saturating_sub(pad).min(h - 1);
-        let row = &src[y * w..(y + 1) * w];
-        // The row with its ends replicated `pad` times.
-        prow[..pad].fill(row[0] as u32);
-        prow[pad + w..].fill(row[w - 1] as u32);
-        for (d, &v) in prow[pad..pad + w].iter_mut().zip(row) {
-            *d = v as u32;
-        }
-        let (done, rest) = integral.split_at_mut((py + 1) * stride);
-        let above = &done[py * stride + 1..(py + 1) * stride];
-        let mut run = 0u32;
-        // Wrapping: a window's sum is still exact modulo 2³² on huge images.
-        for ((cell, &up), &v) in rest[1..stride].iter_mut().zip(above).zip(&prow) {
-            run = run.wrapping_add(v);
-            *cell = up.wrapping_add(run);
-        }
-    }
+    };
     let idelta = constant.floor() as i32;
     windows
         .par_iter()
         .map(|&win| {
-            let r = (win / 2) as usize;
-            let k = 2 * r + 1;
-            let area = (k * k) as u32;
             let mut out = vec![0u8; w * h];
-            for y in 0..h {
-                // Window rows y − r … y + r in padded coordinates: y + pad − r … y + pad + r.
-                let top = &integral[(y + pad - r) * stride..(y + pad - r + 1) * stride];
-                let bot = &integral[(y + pad + r + 1) * stride..(y + pad + r + 2) * stride];
-                let srow = &src[y * w..(y + 1) * w];
-                let orow = &mut out[y * w..(y + 1) * w];
-                let (lo, hi) = (pad - r, pad + r + 1);
-                let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
-                let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
-                // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
-                // is odd, so the mean has no ties; no division per pixel). Both sides
-                // fit in i32 for windows below 2,000 px.
-                let two_area = 2 * area as i32;
-                for (((((o, &p), &a), &b), &c), &d) in orow.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
-                    let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d);
-                    let lhs = (p as i32 + idelta) * two_area;
-                    *o = if lhs <= (2 * sum + area) as i32 { 255 } else { 0 };
-                }
+            for (y, row) in out.chunks_exact_mut(w).enumerate() {
+                integral.threshold_row(win, idelta, y, 255, row);
             }
             GrayImage::from_raw(w as u32, h as u32, out).unwrap_or_else(|| GrayImage::new(w as u32, h as u32))
         })
         .collect()
+}
+
+/// The integral image of a grey image with its edges replicated `pad` pixels
+/// on every side (`pad` = the largest window's radius), built once and shared
+/// by the windows' thresholds ([`Integral::threshold_row`]).
+struct Integral<'a> {
+    src: &'a [u8],
+    w: usize,
+    h: usize,
+    pad: usize,
+    /// Row length of `sums`: the padded width + 1.
+    stride: usize,
+    /// (padded width + 1) × (padded height + 1), row-major; wrapping sums.
+    sums: Vec<u32>,
+}
+
+impl<'a> Integral<'a> {
+    /// `None` for an empty image.
+    fn new(gray: &'a GrayImage, windows: &[u32]) -> Option<Self> {
+        let (w, h) = (gray.width() as usize, gray.height() as usize);
+        if w == 0 || h == 0 {
+            return None;
+        }
+        let pad = windows.iter().map(|&win| (win / 2) as usize).max().unwrap_or(0);
+        let (pw, ph) = (w + 2 * pad, h + 2 * pad);
+        let src = gray.as_raw();
+        let stride = pw + 1;
+        let mut sums = vec![0u32; stride * (ph + 1)];
+        let mut prow = vec![0u32; pw];
+        for py in 0..ph {
+            let y = py.saturating_sub(pad).min(h - 1);
+            let row = &src[y * w..(y + 1) * w];
+            // The row with its ends replicated `pad` times.
+            prow[..pad].fill(row[0] as u32);
+            prow[pad + w..].fill(row[w - 1] as u32);
+            for (d, &v) in prow[pad..pad + w].iter_mut().zip(row) {
+                *d = v as u32;
+            }
+            let (done, rest) = sums.split_at_mut((py + 1) * stride);
+            let above = &done[py * stride + 1..(py + 1) * stride];
+            let mut run = 0u32;
+            // Wrapping: a window's sum is still exact modulo 2³² on huge images.
+            for ((cell, &up), &v) in rest[1..stride].iter_mut().zip(above).zip(&prow) {
+                run = run.wrapping_add(v);
+                *cell = up.wrapping_add(run);
+            }
+        }
+        Some(Integral { src, w, h, pad, stride, sums })
+    }
+
+    /// Row `y` of the inverted threshold for window `win` (odd, at most
+    /// 2 `pad` + 1) into `out` (`w` long): `fg` where the pixel is at least
+    /// `idelta` below its window's rounded mean, else 0.
+    fn threshold_row(&self, win: u32, idelta: i32, y: usize, fg: u8, out: &mut [u8]) {
+        let (w, pad, stride) = (self.w, self.pad, self.stride);
+        debug_assert!(y < self.h);
+        let r = ((win / 2) as usize).min(pad);
+        let k = 2 * r + 1;
+        let area = (k * k) as u32;
+        let integral = &self.sums;
+        // Window rows y − r … y + r in padded coordinates: y + pad − r … y + pad + r.
+        let top = &integral[(y + pad - r) * stride..(y + pad - r + 1) * stride];
+        let bot = &integral[(y + pad + r + 1) * stride..(y + pad + r + 2) * stride];
+        let srow = &self.src[y * w..(y + 1) * w];
+        let (lo, hi) = (pad - r, pad + r + 1);
+        let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
+        let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
+        // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
+        // is odd, so the mean has no ties; no division per pixel). δ outside
+        // [−256, 256] decides the same as its nearest end (0 ≤ p, mean ≤ 255), so
+        // it is clamped there; then both sides fit in i32 (|lhs|, rhs ≤ 1,024 ×
+        // area < 2³¹) for windows up to 1,447 px, and the loop is plain wrapping
+        // arithmetic the compiler vectorises. Larger windows take i64.
+        let delta = idelta.clamp(-256, 256);
+        let out = &mut out[..w];
+        if area <= 2_000_000 {
+            let (two_area, area) = (2 * area as i32, area as i32);
+            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
+                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i32;
+                let lhs = (p as i32 + delta).wrapping_mul(two_area);
+                *o = if lhs <= sum.wrapping_mul(2).wrapping_add(area) { fg } else { 0 };
+            }
+        } else {
+            let (two_area, area) = (2 * area as i64, area as i64);
+            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
+                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i64;
+                *o = if (p as i64 + delta as i64) * two_area <= 2 * sum + area { fg } else { 0 };
+            }
+        }
+    }
 }
 
 /// One inverted adaptive threshold (see [`thresholds_inv`]).
@@ -808,22 +873,25 @@ mod tests {
     }
 
     #[test]
-    fn grey_tables_equal_the_per_pixel_formula_for_every_colour() {
+    fn grey_equals_the_per_pixel_formula_for_every_colour() {
         // The formula `to_gray` used before its tables, on all 2²⁴ colours.
         let formula = |r: u8, g: u8, b: u8| (0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32).round().clamp(0.0, 255.0) as u8;
         let mut differ = 0u32;
         for r in 0..=255u8 {
             for g in 0..=255u8 {
                 for b in 0..=255u8 {
-                    differ += u32::from(GRAY_TABLES.gray(r, g, b) != formula(r, g, b));
+                    differ += u32::from(gray_px(r, g, b) != formula(r, g, b));
                 }
             }
         }
         assert_eq!(differ, 0);
-        let img = image::RgbImage::from_fn(3, 2, |x, y| image::Rgb([(x * 90) as u8, (y * 200) as u8, 37]));
-        let g = to_gray(&img);
-        assert_eq!(g.dimensions(), (3, 2));
-        assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
+        // Sizes around the 16-pixel blocks and past one 64 K band, so the remainders are checked too.
+        for (w, h) in [(3, 2), (16, 1), (17, 3), (33, 5), (300, 250)] {
+            let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 90 + y) as u8, (y * 200 + x * 7) as u8, (37 * x) as u8]));
+            let g = to_gray(&img);
+            assert_eq!(g.dimensions(), (w, h));
+            assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
+        }
     }
 
     #[test]
@@ -871,6 +939,34 @@ mod tests {
                     let mean = (sum as f64 / (win * win) as f64).round() as i64;
                     let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - 7;
                     assert_eq!(outs[k].get_pixel(x as u32, y as u32)[0] == 255, fg, "win {win} at ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn threshold_matches_brute_force_for_extreme_constants_and_a_huge_window() {
+        // Constants beyond ±256 (clamped inside) and a window over 1,447 px (the
+        // i64 path), against the replicated-border mean computed per source pixel:
+        // pixel (j, i) counts as often as the window's rows and columns clamp to it.
+        let (w, h) = (23usize, 17usize);
+        let img = GrayImage::from_fn(w as u32, h as u32, |x, y| Luma([((x * 53 + y * 29 + x * y * 11) % 256) as u8]));
+        for (win, constant) in [(3u32, 300.0), (13, -300.0), (23, 255.0), (23, -255.0), (1501, 7.0), (1501, -1.0)] {
+            let out = threshold_inv(&img, win, constant);
+            let r = (win / 2) as i64;
+            let count = |c: i64, j: usize, n: usize| (-r..=r).filter(|&d| (c + d).clamp(0, n as i64 - 1) as usize == j).count() as i64;
+            for y in 0..h {
+                for x in 0..w {
+                    let mut sum = 0i64;
+                    for i in 0..h {
+                        let cy = count(y as i64, i, h);
+                        for j in 0..w {
+                            sum += cy * count(x as i64, j, w) * img.get_pixel(j as u32, i as u32)[0] as i64;
+                        }
+                    }
+                    let mean = (sum as f64 / (win as f64 * win as f64)).round() as i64;
+                    let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - constant.floor() as i64;
+                    assert_eq!(out.get_pixel(x as u32, y as u32)[0] == 255, fg, "win {win}, C {constant} at ({x}, {y})");
                 }
             }
         }
