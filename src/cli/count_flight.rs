@@ -3,8 +3,8 @@
 //! (`count::flight::fly`), build the stock list (`count::flight::stock_list`),
 //! score it against the world's boxes (`count::score`) and write
 //! `results/<name>/` atomically: stock.csv, sightings.csv, frames.csv,
-//! compartments.csv, plots/route.svg, run.json and report.md (schema:
-//! notes/README-flight.md, "results/inventory_flight/"). Everything but
+//! compartments.csv, plots/route.svg, run.json and report.md (schema: the
+//! README, "results/inventory_flight/ schema"). Everything but
 //! run.json's `flight_seconds` is the same bytes on every run and thread count.
 
 use std::fmt::Write as _;
@@ -17,7 +17,9 @@ use serde::Serialize;
 
 use crate::config::inventory::Inventory;
 use crate::count::flight::{fly, plan_route, stock_list, FlightShot, Route};
-use crate::count::score::{stock_compartments, stock_rows, summarise_stock, wrong_sightings, StockCompartmentRow, StockRow, StockSummary, TrueBox, TrueLabel};
+use crate::count::score::{
+    stock_compartments, stock_rows, summarise_stock, true_text_at, wrong_sightings, StockCompartmentRow, StockRow, StockSummary, TrueBox,
+};
 use crate::io::write_dir_atomic;
 use crate::report::route_plots::{route_figure, RoutePanel};
 use crate::report::routes::floor_plan;
@@ -90,16 +92,6 @@ struct SightingRow {
 
 fn mm(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
-}
-
-fn inside(q: &[[f64; 2]; 4], p: [f64; 2]) -> bool {
-    // Convex quad: p on one side of all four edges.
-    let s: Vec<f64> = (0..4).map(|k| (q[(k + 1) % 4][0] - q[k][0]) * (p[1] - q[k][1]) - (q[(k + 1) % 4][1] - q[k][1]) * (p[0] - q[k][0])).collect();
-    s.iter().all(|&v| v >= 0.0) || s.iter().all(|&v| v <= 0.0)
-}
-
-fn true_text_at(truth: &[TrueLabel], p: [f64; 2]) -> String {
-    truth.iter().find(|t| inside(&t.corners, p)).map(|t| t.text.clone()).unwrap_or_default()
 }
 
 fn frame_rows(shots: &[FlightShot], stock: &[StockRow], world: &Warehouse) -> Vec<FrameRow> {
@@ -182,7 +174,7 @@ pub fn run(inv: &Inventory, path: &Path, file_arg: &str, racks: &[usize], racks_
                 bay: s.compartment.map(|c| c.0),
                 level: s.compartment.map(|c| c.1),
                 text: s.text.clone(),
-                true_text: true_text_at(&f.labels_in_view, s.center),
+                true_text: true_text_at(&f.labels_in_view, s.center).unwrap_or_default().to_string(),
                 x_px: mm(s.center[0]),
                 y_px: mm(s.center[1]),
                 area_px: mm(s.area_px),

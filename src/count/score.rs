@@ -91,13 +91,19 @@ fn inside(q: &[[f64; 2]; 4], p: [f64; 2]) -> bool {
     true
 }
 
+/// The id printed on the label whose projected quad holds image point `p`
+/// (ground truth: what a read there should say), if any.
+pub fn true_text_at(truth: &[TrueLabel], p: [f64; 2]) -> Option<&str> {
+    truth.iter().find(|t| inside(&t.corners, p)).map(|t| t.text.as_str())
+}
+
 /// Rows of `labels.csv` for one frame's decoded labels.
 pub fn label_rows(frame: &str, rack: usize, reads: &[LabelRead], truth: &[TrueLabel]) -> Vec<LabelRow> {
     reads
         .iter()
         .map(|r| {
             let c = r.code.center();
-            let true_text = truth.iter().find(|t| inside(&t.corners, c)).map(|t| t.text.clone()).unwrap_or_default();
+            let true_text = true_text_at(truth, c).unwrap_or_default().to_string();
             let b = r.code.bounds();
             LabelRow { frame: frame.to_string(), rack, text: r.code.text.clone(), true_text, x_min: b[0], y_min: b[1], x_max: b[2], y_max: b[3] }
         })
@@ -233,7 +239,7 @@ pub fn stock_rows(entries: &[super::flight::StockEntry], boxes: &[TrueBox]) -> V
 /// Sightings whose text is not the id printed on the label lying at the decoded
 /// centre (`truth`: the labels in view of that sighting's frame). Must be 0.
 pub fn wrong_sightings(sightings: &[super::flight::Sighting], truth: &[TrueLabel]) -> usize {
-    sightings.iter().filter(|s| truth.iter().find(|t| inside(&t.corners, s.center)).is_none_or(|t| t.text != s.text)).count()
+    sightings.iter().filter(|s| true_text_at(truth, s.center) != Some(s.text.as_str())).count()
 }
 
 /// The stock list's figures against the true boxes.
