@@ -24,7 +24,7 @@ use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
 use super::{Homography, LabelRead, RackGeometry};
-use crate::observe::aruco::to_gray;
+use crate::observe::aruco::to_gray_into;
 use crate::observe::barcode::{read_codes, Code, LABEL_FORMAT};
 
 /// Side of the contrast blocks (px).
@@ -54,23 +54,32 @@ pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec
 }
 
 /// [`read_labels`] on the colour frame: only the rack face is converted to grey
-/// (with `aruco::to_gray`, the same values as a whole-frame conversion).
+/// (with `aruco::to_gray`'s values, as a whole-frame conversion gives), row by
+/// row straight from the frame, each band's block contrast taken while its rows
+/// are fresh — one pass over the face's pixels, in bands over rayon's pool.
 pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
     let Some((x0, y0, x1, y1)) = face_box(frame.width(), frame.height(), geom, h) else { return Vec::new() };
-    // In bands of rows, in parallel.
-    let band = 256u32;
-    let bands: Vec<GrayImage> = (y0..y1)
-        .step_by(band as usize)
-        .collect::<Vec<_>>()
-        .par_iter()
-        .map(|&y| to_gray(&image::imageops::crop_imm(frame, x0, y, x1 - x0, band.min(y1 - y)).to_image()))
+    let (fw, fh) = ((x1 - x0) as usize, (y1 - y0) as usize);
+    let (stride, raw) = (frame.width() as usize * 3, frame.as_raw());
+    let bw = fw.div_ceil(BLOCK_PX as usize);
+    // Bands of 16 block rows.
+    let band_rows = 16 * BLOCK_PX as usize;
+    let mut grey = vec![0u8; fw * fh];
+    let hot: Vec<bool> = grey
+        .par_chunks_mut(band_rows * fw)
+        .enumerate()
+        .flat_map_iter(|(i, band)| {
+            for (r, out) in band.chunks_exact_mut(fw).enumerate() {
+                let y = y0 as usize + i * band_rows + r;
+                let at = y * stride + x0 as usize * 3;
+                to_gray_into(&raw[at..at + fw * 3], out);
+            }
+            band.chunks(BLOCK_PX as usize * fw).flat_map(|rows| block_row_hot(rows, fw)).collect::<Vec<_>>()
+        })
         .collect();
-    let mut raw = Vec::with_capacity((x1 - x0) as usize * (y1 - y0) as usize);
-    for b in &bands {
-        raw.extend_from_slice(b.as_raw());
-    }
-    let Some(face) = GrayImage::from_raw(x1 - x0, y1 - y0, raw) else { return Vec::new() };
-    read_face(&face, (x0, y0), geom, h)
+    let Some(face) = GrayImage::from_raw(fw as u32, fh as u32, grey) else { return Vec::new() };
+    let groups = group_blocks(&hot, bw, face.dimensions());
+    read_groups(&face, &groups, (x0, y0), geom, h, &WIDENINGS)
 }
 
 /// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1), disjoint.
@@ -79,33 +88,48 @@ pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> 
     windows(&candidate_groups(face), face.dimensions(), margin)
 }
 
+/// Which blocks of one row of blocks are candidates: `rows` holds up to
+/// [`BLOCK_PX`] rows of `w` grey pixels; a block is one when its brightest and
+/// darkest pixels differ by at least [`BLOCK_CONTRAST`].
+fn block_row_hot(rows: &[u8], w: usize) -> Vec<bool> {
+    // Column minima and maxima over the rows (element-wise: vectorises), then
+    // over each block's columns.
+    let (mut lo, mut hi) = (rows[..w].to_vec(), rows[..w].to_vec());
+    for row in rows.chunks_exact(w).skip(1) {
+        for ((l, u), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(row) {
+            *l = (*l).min(v);
+            *u = (*u).max(v);
+        }
+    }
+    lo.chunks(BLOCK_PX as usize)
+        .zip(hi.chunks(BLOCK_PX as usize))
+        .map(|(l, u)| {
+            let (l, u) = (l.iter().copied().min().unwrap_or(255), u.iter().copied().max().unwrap_or(0));
+            u.saturating_sub(l) >= BLOCK_CONTRAST
+        })
+        .collect()
+}
+
 /// The groups of touching high-contrast blocks in `face`: their pixel boxes
 /// (x0, y0, x1, y1).
 fn candidate_groups(face: &GrayImage) -> Vec<[u32; 4]> {
     let (w, h) = face.dimensions();
-    let (bw, bh) = (w.div_ceil(BLOCK_PX) as usize, h.div_ceil(BLOCK_PX) as usize);
-    if bw == 0 || bh == 0 {
+    if w == 0 || h == 0 {
         return Vec::new();
     }
+    let bw = w.div_ceil(BLOCK_PX) as usize;
     // Block contrast, in parallel over rows of blocks.
-    let raw = face.as_raw();
-    let hot: Vec<bool> = (0..bh)
-        .into_par_iter()
-        .flat_map_iter(|by| {
-            let (mut lo, mut hi) = (vec![255u8; bw], vec![0u8; bw]);
-            let ys = by as u32 * BLOCK_PX..((by as u32 + 1) * BLOCK_PX).min(h);
-            for y in ys {
-                let row = &raw[(y * w) as usize..((y + 1) * w) as usize];
-                for (i, chunk) in row.chunks(BLOCK_PX as usize).enumerate() {
-                    for &v in chunk {
-                        lo[i] = lo[i].min(v);
-                        hi[i] = hi[i].max(v);
-                    }
-                }
-            }
-            lo.into_iter().zip(hi).map(|(l, u)| u.saturating_sub(l) >= BLOCK_CONTRAST).collect::<Vec<_>>()
-        })
-        .collect();
+    let hot: Vec<bool> = face.as_raw().par_chunks(BLOCK_PX as usize * w as usize).flat_map_iter(|rows| block_row_hot(rows, w as usize)).collect();
+    group_blocks(&hot, bw, (w, h))
+}
+
+/// The groups of 8-connected candidate blocks (`hot`, `bw` blocks a row) of a
+/// `w × h` face: their pixel boxes (x0, y0, x1, y1).
+fn group_blocks(hot: &[bool], bw: usize, (w, h): (u32, u32)) -> Vec<[u32; 4]> {
+    if bw == 0 || hot.is_empty() {
+        return Vec::new();
+    }
+    let bh = hot.len() / bw;
     // Groups of 8-connected candidate blocks: their block bounding boxes.
     let mut seen = vec![false; bw * bh];
     let mut groups: Vec<[usize; 4]> = Vec::new();
@@ -200,10 +224,14 @@ fn read_face(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homo
 pub const WIDENINGS: [f64; 4] = [1.5, 1.0, 2.0, 3.0];
 
 fn read_face_with(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homography, factors: &[f64]) -> Vec<LabelRead> {
+    read_groups(face, &candidate_groups(face), origin, geom, h, factors)
+}
+
+/// [`read_face_with`] given the face's candidate groups.
+fn read_groups(face: &GrayImage, groups: &[[u32; 4]], origin: (u32, u32), geom: &RackGeometry, h: &Homography, factors: &[f64]) -> Vec<LabelRead> {
     let (ox, oy) = (f64::from(origin.0), f64::from(origin.1));
     // A label's height in pixels where the group is (the homography's local scale).
     let label_h = geom.label_size_m[1];
-    let groups = candidate_groups(face);
     let mut found: Vec<Code> = Vec::new();
     for &factor in factors {
         let margin = |x: f64, y: f64| -> u32 {
@@ -211,7 +239,7 @@ fn read_face_with(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: 
             (factor * s * label_h).ceil().clamp(8.0, 256.0) as u32
         };
         // Only windows holding no label read so far.
-        let todo: Vec<[u32; 4]> = windows(&groups, face.dimensions(), &margin)
+        let todo: Vec<[u32; 4]> = windows(groups, face.dimensions(), &margin)
             .into_iter()
             .filter(|r| {
                 !found.iter().any(|c| {
@@ -293,6 +321,57 @@ mod tests {
         assert!(candidate_windows(&GrayImage::from_pixel(64, 64, image::Luma([90])), &|_, _| 10).is_empty());
     }
 
+    #[test]
+    fn block_contrast_is_each_blocks_brightest_less_its_darkest() {
+        // Odd sizes: partial blocks at the right and the bottom.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let img = GrayImage::from_fn(203, 61, |_, _| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // Mostly flat with spikes, so both outcomes occur.
+            image::Luma([if state % 7 == 0 { (state >> 40) as u8 } else { 100 }])
+        });
+        let (w, h) = img.dimensions();
+        let bw = w.div_ceil(BLOCK_PX) as usize;
+        let hot: Vec<bool> = img.as_raw().chunks(BLOCK_PX as usize * w as usize).flat_map(|rows| block_row_hot(rows, w as usize)).collect();
+        assert_eq!(hot.len(), bw * h.div_ceil(BLOCK_PX) as usize);
+        let (mut yes, mut no) = (0, 0);
+        for (i, &got) in hot.iter().enumerate() {
+            let (bx, by) = ((i % bw) as u32 * BLOCK_PX, (i / bw) as u32 * BLOCK_PX);
+            let px: Vec<u8> =
+                (by..(by + BLOCK_PX).min(h)).flat_map(|y| (bx..(bx + BLOCK_PX).min(w)).map(move |x| (x, y))).map(|(x, y)| img.get_pixel(x, y)[0]).collect();
+            let want = px.iter().max().unwrap() - px.iter().min().unwrap() >= BLOCK_CONTRAST;
+            assert_eq!(got, want, "block {i}");
+            if want {
+                yes += 1
+            } else {
+                no += 1
+            }
+        }
+        assert!(yes > 10 && no > 10, "{yes} {no}");
+    }
+
+    #[test]
+    fn the_colour_path_reads_what_the_grey_frame_gives() {
+        use crate::count::settings::CountConfig;
+        use crate::count::survey::{build_world, counting_camera, survey_pose};
+        use crate::observe::render::{RenderOptions, Renderer};
+        let wc = crate::sim::settings::WorldConfig::default();
+        let world = build_world(2023, &wc).unwrap();
+        let cfg = CountConfig::default();
+        let camera = crate::sim::Camera::new(&counting_camera(&cfg));
+        let img = Renderer::new(&world, &camera, RenderOptions::default())
+            .render_rgb(&survey_pose(&world, 22, &cfg, 0.0), &mut crate::rng::SeedTree::new(0).stream("count/unused"))
+            .0;
+        let geom = RackGeometry::from_world(&wc);
+        let c = crate::count::marker::find_marker(&img, 22).expect("marker");
+        let h = Homography::from_points(&geom.marker_plane_corners(), &c).unwrap();
+        let rgb = read_labels_rgb(&img, &geom, &h);
+        assert!(rgb.len() >= 8, "{}", rgb.len());
+        assert_eq!(rgb, read_labels(&crate::observe::aruco::to_gray(&img), &geom, &h));
+    }
+
     /// Reads per window widening against the whole face (run with --ignored --nocapture).
     #[test]
     #[ignore]
@@ -314,7 +393,7 @@ mod tests {
                     continue;
                 };
                 let h = Homography::from_points(&geom.marker_plane_corners(), &c).unwrap();
-                let gray = to_gray(&img);
+                let gray = crate::observe::aruco::to_gray(&img);
                 let (x0, y0, x1, y1) = face_box(gray.width(), gray.height(), &geom, &h).unwrap();
                 let face = image::imageops::crop_imm(&gray, x0, y0, x1 - x0, y1 - y0).to_image();
                 let whole: Vec<String> = read_codes(&face, Some(&[LABEL_FORMAT])).into_iter().map(|c| c.text).collect();

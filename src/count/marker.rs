@@ -44,22 +44,41 @@ pub fn reduced_gray(frame: &RgbImage, f: u32) -> GrayImage {
         return GrayImage::new(rw, rh);
     }
     out.par_chunks_mut(rw as usize).enumerate().for_each(|(ry, row)| {
-        // Per output column: the block's sum of 0.299 R + 0.587 G + 0.114 B in
-        // thousandths (exact integers).
-        let mut acc = vec![0u64; rw as usize];
+        // Per full-resolution column: 299 R + 587 G + 114 B summed over the block's
+        // rows (exact integers; at most 8 · 255 000 per column), then over the
+        // block's columns. Integer sums in any order are the same sums.
+        let cols = rw as usize * f as usize;
+        let mut colsum = vec![0u32; cols];
         for y in ry * f as usize..(ry + 1) * f as usize {
-            let line = &raw[y * stride..y * stride + rw as usize * f as usize * 3];
-            for (a, block) in acc.iter_mut().zip(line.chunks_exact(f as usize * 3)) {
-                for p in block.chunks_exact(3) {
-                    *a += 299 * u64::from(p[0]) + 587 * u64::from(p[1]) + 114 * u64::from(p[2]);
-                }
-            }
+            weighted_row_add(&raw[y * stride..y * stride + cols * 3], &mut colsum);
         }
-        for (o, a) in row.iter_mut().zip(&acc) {
+        for (o, block) in row.iter_mut().zip(colsum.chunks_exact(f as usize)) {
+            let a: u64 = block.iter().map(|&v| u64::from(v)).sum();
             *o = ((a + n * 500) / (n * 1000)).min(255) as u8;
         }
     });
     GrayImage::from_raw(rw, rh, out).unwrap_or_else(|| GrayImage::new(rw, rh))
+}
+
+/// `acc[x] += 299 r + 587 g + 114 b` for each pixel `x` of the interleaved RGB
+/// row `rgb`, in blocks of 16 de-interleaved first so the arithmetic runs on
+/// whole vectors.
+fn weighted_row_add(rgb: &[u8], acc: &mut [u32]) {
+    const BLOCK: usize = 16;
+    let mut accs = acc.chunks_exact_mut(BLOCK);
+    let mut ins = rgb.chunks_exact(3 * BLOCK);
+    for (a, px) in (&mut accs).zip(&mut ins) {
+        let (mut r, mut g, mut b) = ([0u8; BLOCK], [0u8; BLOCK], [0u8; BLOCK]);
+        for (k, p) in px.chunks_exact(3).enumerate() {
+            (r[k], g[k], b[k]) = (p[0], p[1], p[2]);
+        }
+        for (k, a) in a.iter_mut().enumerate() {
+            *a += 299 * u32::from(r[k]) + 587 * u32::from(g[k]) + 114 * u32::from(b[k]);
+        }
+    }
+    for (a, p) in accs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
+        *a += 299 * u32::from(p[0]) + 587 * u32::from(p[1]) + 114 * u32::from(p[2]);
+    }
 }
 
 /// The corners (clockwise from the marker's top-left, full-resolution pixels) of
@@ -133,6 +152,33 @@ mod tests {
         assert_eq!(reduction(4000, 3000), 4);
         assert_eq!(reduction(1600, 1200), 1);
         assert_eq!(reduction(999, 20000), 8);
+    }
+
+    #[test]
+    fn the_reduced_grey_equals_the_per_pixel_integer_block_sums() {
+        // Odd sizes (partial blocks, a row remainder past the 16-pixel blocks).
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 24) as u8
+        };
+        for (w, h, f) in [(203u32, 61u32, 4u32), (203, 61, 8), (37, 9, 2), (16, 16, 4)] {
+            let frame = RgbImage::from_fn(w, h, |_, _| image::Rgb([next(), next(), next()]));
+            let g = reduced_gray(&frame, f);
+            let n = u64::from(f * f);
+            for (bx, by, v) in g.enumerate_pixels() {
+                let mut a = 0u64;
+                for y in by * f..by * f + f {
+                    for x in bx * f..bx * f + f {
+                        let p = frame.get_pixel(x, y).0.map(u64::from);
+                        a += 299 * p[0] + 587 * p[1] + 114 * p[2];
+                    }
+                }
+                assert_eq!(u64::from(v[0]), ((a + n * 500) / (n * 1000)).min(255), "{w}x{h} f={f} block ({bx}, {by})");
+            }
+        }
     }
 
     /// The default survey frame of rack 22 (4000 × 3000).

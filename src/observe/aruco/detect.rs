@@ -593,6 +593,13 @@ pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
+/// [`to_gray`]'s values for the interleaved RGB pixels `rgb` written into `out`
+/// (one byte per pixel, `rgb.len() / 3` of them): for callers that convert part
+/// of a frame (a row's span) without copying it out first.
+pub fn to_gray_into(rgb: &[u8], out: &mut [u8]) {
+    gray_band(rgb, out);
+}
+
 /// [`to_gray`] of the interleaved RGB pixels `raw` into `out`.
 fn gray_band(raw: &[u8], out: &mut [u8]) {
     const BLOCK: usize = 16;

@@ -25,7 +25,9 @@ fn sample(img: &GrayImage, x: f64, y: f64) -> f64 {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let x = x.clamp(0.0, (w - 1) as f64);
     let y = y.clamp(0.0, (h - 1) as f64);
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    // Clamped to ≥ 0 (a NaN stays NaN and casts to 0 either way): the cast's
+    // truncation is the floor, without a libm call per sample.
+    let (x0, y0) = (x as usize, y as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let raw = img.as_raw();
