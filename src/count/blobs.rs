@@ -27,14 +27,13 @@
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contrast::{threshold, ThresholdType};
-use imageproc::distance_transform::Norm;
 use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut, draw_polygon_mut, Canvas};
 use imageproc::point::Point;
 use imageproc::rect::Rect;
 use imageproc::region_labelling::{connected_components, Connectivity};
 use rayon::prelude::*;
 
-use super::{compartment_quad, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
+use super::{compartment_quad, filters, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
 
 /// What the blob counter found.
 pub struct BlobResult {
@@ -225,10 +224,11 @@ impl Steps<'_> {
             }
         }
         // (f) blur, (g) closing, kept inside the mask (it must not bridge across a shelf board).
-        let blurred = if self.p.blur_sigma_px > 0.0 { imageproc::filter::gaussian_blur_f32(&thr, self.p.blur_sigma_px) } else { thr.clone() };
+        // imageproc's gaussian_blur_f32 and close(LInf), bit for bit (`filters`).
+        let blurred = if self.p.blur_sigma_px > 0.0 { filters::gaussian_blur(&thr, self.p.blur_sigma_px) } else { thr.clone() };
         let mut closed = threshold(&blurred, 127, ThresholdType::Binary);
         if self.k > 0 {
-            closed = imageproc::morphology::close(&closed, Norm::LInf, self.k);
+            closed = filters::close_linf(&closed, self.k);
         }
         for (c, m) in closed.pixels_mut().zip(mask.pixels()) {
             let inside = match own {

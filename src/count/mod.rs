@@ -17,6 +17,7 @@
 //! numbers.
 
 pub mod blobs;
+mod filters;
 pub mod flight;
 pub mod grid;
 pub mod homography;

@@ -1,0 +1,272 @@
+//! Steps (f) and (g) of the blob counter, the same images as imageproc 0.27's
+//! `filter::gaussian_blur_f32` and `morphology::close(_, Norm::LInf, k)` give, bit
+//! for bit (parity tests below on random images, odd sizes and the edge cases),
+//! written as row loops the compiler vectorises: imageproc reads each pixel
+//! through per-pixel accessors and closes with two full two-pass distance
+//! transforms; these took about a third of the blob counter's time.
+//!
+//! - Blur: imageproc's kernel (radius ⌈2σ⌉, the Gaussian density normalised in
+//!   f32), a horizontal then a vertical pass with edge pixels repeated, each pass
+//!   summing the taps in kernel order from 0.0 in f32 and truncating to u8 —
+//!   the same additions in the same order per pixel, so the same floats.
+//! - Closing: dilation then erosion with the L∞ ball, i.e. "a foreground pixel
+//!   within Chebyshev distance k" then "no background pixel within k", pixels
+//!   outside the image counting as neither; done with sliding counts over rows
+//!   then columns. imageproc caps its distances at min(width + height, 255), so
+//!   when that cap is ≤ k every pixel is within reach: reproduced as it is.
+//!
+//! Must not: depend on anything but the image (no counter settings, no geometry).
+
+use image::GrayImage;
+
+/// imageproc's `gaussian_pdf`, the same expression.
+fn gaussian_pdf(x: f32, sigma: f32) -> f32 {
+    (sigma * (2.0 * std::f32::consts::PI).sqrt()).recip() * (-x.powi(2) / (2.0 * sigma.powi(2))).exp()
+}
+
+/// imageproc's `gaussian_kernel_f32`: radius ⌈2σ⌉, normalised to sum 1 in f32.
+fn gaussian_kernel(sigma: f32) -> Vec<f32> {
+    let radius = (2.0 * sigma).ceil() as usize;
+    let mut k = vec![0.0f32; 2 * radius + 1];
+    for i in 0..=radius {
+        let v = gaussian_pdf(i as f32, sigma);
+        k[radius + i] = v;
+        k[radius - i] = v;
+    }
+    let sum: f32 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= sum);
+    k
+}
+
+/// imageproc's `Clamp<f32> for u8`: truncation inside (0, 255), the ends outside.
+#[inline]
+fn clamp_u8(x: f32) -> u8 {
+    if x < 255.0 {
+        if x > 0.0 {
+            x as u8
+        } else {
+            0
+        }
+    } else {
+        255
+    }
+}
+
+/// `acc[x] = Σ_i kernel[i] · src[x + i]` in tap order, then truncated into `out`.
+fn correlate_row(src_f: &[f32], kernel: &[f32], acc: &mut [f32], out: &mut [u8]) {
+    let w = out.len();
+    acc.fill(0.0);
+    for (i, &k) in kernel.iter().enumerate() {
+        for (a, &p) in acc.iter_mut().zip(&src_f[i..i + w]) {
+            *a = *a + p * k;
+        }
+    }
+    for (o, &a) in out.iter_mut().zip(acc.iter()) {
+        *o = clamp_u8(a);
+    }
+}
+
+/// `imageproc::filter::gaussian_blur_f32(img, sigma)`, bit for bit (σ > 0).
+pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
+    assert!(sigma > 0.0, "sigma must be > 0.0");
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w == 0 || h == 0 {
+        return img.clone();
+    }
+    let kernel = gaussian_kernel(sigma);
+    let r = kernel.len() / 2;
+    let src = img.as_raw();
+    let mut acc = vec![0.0f32; w];
+    // Horizontal: each row with its end pixels repeated r times, as f32.
+    let mut mid = vec![0u8; w * h];
+    let mut padded = vec![0.0f32; w + 2 * r];
+    for (row, out) in src.chunks_exact(w).zip(mid.chunks_exact_mut(w)) {
+        for (j, p) in padded.iter_mut().enumerate() {
+            *p = f32::from(row[j.saturating_sub(r).min(w - 1)]);
+        }
+        correlate_row(&padded, &kernel, &mut acc, out);
+    }
+    // Vertical: the horizontal result as f32 rows, rows beyond the ends repeated.
+    let mid_f: Vec<f32> = mid.iter().map(|&v| f32::from(v)).collect();
+    let mut out = vec![0u8; w * h];
+    for (y, orow) in out.chunks_exact_mut(w).enumerate() {
+        acc.fill(0.0);
+        for (i, &k) in kernel.iter().enumerate() {
+            let sy = (y + i).saturating_sub(r).min(h - 1);
+            for (a, &p) in acc.iter_mut().zip(&mid_f[sy * w..(sy + 1) * w]) {
+                *a = *a + p * k;
+            }
+        }
+        for (o, &a) in orow.iter_mut().zip(acc.iter()) {
+            *o = clamp_u8(a);
+        }
+    }
+    GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
+}
+
+/// For each pixel, whether any `set` pixel lies within Chebyshev distance `k`
+/// (the square window clipped to the image): sliding counts along each row,
+/// then down each column.
+fn any_within(set: &[bool], w: usize, h: usize, k: usize) -> Vec<bool> {
+    // Along rows.
+    let mut rows = vec![false; w * h];
+    for (src, dst) in set.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
+        let mut count = src[..k.min(w)].iter().filter(|&&b| b).count();
+        for x in 0..w {
+            if x + k < w && src[x + k] {
+                count += 1;
+            }
+            if x > k && src[x - k - 1] {
+                count -= 1;
+            }
+            dst[x] = count > 0;
+        }
+    }
+    // Down columns: a running count per column.
+    let mut counts = vec![0u32; w];
+    for row in rows.chunks_exact(w).take(k.min(h)) {
+        for (c, &b) in counts.iter_mut().zip(row) {
+            *c += u32::from(b);
+        }
+    }
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        if y + k < h {
+            for (c, &b) in counts.iter_mut().zip(&rows[(y + k) * w..(y + k + 1) * w]) {
+                *c += u32::from(b);
+            }
+        }
+        if y > k {
+            for (c, &b) in counts.iter_mut().zip(&rows[(y - k - 1) * w..(y - k) * w]) {
+                *c -= u32::from(b);
+            }
+        }
+        for (o, &c) in out[y * w..(y + 1) * w].iter_mut().zip(&counts) {
+            *o = c > 0;
+        }
+    }
+    out
+}
+
+/// `imageproc::morphology::close(img, Norm::LInf, k)`, bit for bit: 255 where
+/// the closing keeps or adds foreground (any nonzero pixel), else 0.
+pub fn close_linf(img: &GrayImage, k: u8) -> GrayImage {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    // imageproc's distance cap: every pixel's capped distance is ≤ k.
+    let cap = (w + h).min(255);
+    let out = if w == 0 || h == 0 {
+        Vec::new()
+    } else if cap <= usize::from(k) {
+        // Dilation sets every pixel, then erosion clears every pixel.
+        vec![0u8; w * h]
+    } else {
+        let fg: Vec<bool> = img.as_raw().iter().map(|&v| v != 0).collect();
+        let dilated = any_within(&fg, w, h, usize::from(k));
+        let background: Vec<bool> = dilated.iter().map(|&d| !d).collect();
+        any_within(&background, w, h, usize::from(k)).into_iter().map(|near_bg| if near_bg { 0 } else { 255 }).collect()
+    };
+    GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{below, uniform01, SeedTree, StreamRng as ChaCha8Rng};
+    use imageproc::distance_transform::Norm;
+
+    fn random_image(rng: &mut ChaCha8Rng, w: u32, h: u32, p_fg: f64, binary: bool) -> GrayImage {
+        GrayImage::from_fn(w, h, |_, _| {
+            image::Luma([if binary {
+                if uniform01(rng) < p_fg {
+                    255
+                } else {
+                    0
+                }
+            } else {
+                below(rng, 256) as u8
+            }])
+        })
+    }
+
+    /// A binary image of a few filled rectangles (blob-like structure, unlike noise).
+    fn rectangles(rng: &mut ChaCha8Rng, w: u32, h: u32) -> GrayImage {
+        let mut img = GrayImage::new(w, h);
+        for _ in 0..below(rng, 6) {
+            let (x0, y0) = (below(rng, w.into()) as u32, below(rng, h.into()) as u32);
+            let (x1, y1) = ((x0 + 1 + below(rng, w.into()) as u32).min(w), (y0 + 1 + below(rng, h.into()) as u32).min(h));
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    img.put_pixel(x, y, image::Luma([255]));
+                }
+            }
+        }
+        img
+    }
+
+    const SIZES: [(u32, u32); 9] = [(1, 1), (1, 7), (7, 1), (2, 3), (5, 5), (13, 4), (31, 17), (64, 48), (97, 3)];
+
+    #[test]
+    fn the_blur_is_imageprocs_bit_for_bit() {
+        let mut rng = SeedTree::new(7).stream("count/filters/test");
+        for &(w, h) in &SIZES {
+            for sigma in [0.3f32, 0.5, 1.0, 1.7, 2.5, 4.0, 9.0] {
+                for binary in [false, true] {
+                    let img = random_image(&mut rng, w, h, 0.4, binary);
+                    let want = imageproc::filter::gaussian_blur_f32(&img, sigma);
+                    assert_eq!(gaussian_blur(&img, sigma), want, "{w}×{h} σ={sigma} binary={binary}");
+                }
+            }
+        }
+        // Blob-like input at the counter's σ.
+        for _ in 0..20 {
+            let img = rectangles(&mut rng, 120, 90);
+            assert_eq!(gaussian_blur(&img, 2.0), imageproc::filter::gaussian_blur_f32(&img, 2.0));
+        }
+    }
+
+    #[test]
+    fn the_closing_is_imageprocs_bit_for_bit() {
+        let mut rng = SeedTree::new(11).stream("count/filters/test");
+        for &(w, h) in &SIZES {
+            for k in [0u8, 1, 2, 3, 5, 8, 20, 255] {
+                for p in [0.0, 0.05, 0.5, 0.95, 1.0] {
+                    let img = random_image(&mut rng, w, h, p, true);
+                    let want = imageproc::morphology::close(&img, Norm::LInf, k);
+                    assert_eq!(close_linf(&img, k), want, "{w}×{h} k={k} p={p}");
+                }
+            }
+        }
+        // Structured images, and grey (nonzero = foreground) input.
+        for k in [1u8, 4, 9] {
+            for _ in 0..10 {
+                let img = rectangles(&mut rng, 150, 110);
+                assert_eq!(close_linf(&img, k), imageproc::morphology::close(&img, Norm::LInf, k), "rectangles k={k}");
+                let grey = random_image(&mut rng, 40, 30, 0.0, false);
+                assert_eq!(close_linf(&grey, k), imageproc::morphology::close(&grey, Norm::LInf, k), "grey k={k}");
+            }
+        }
+        // imageproc's distance cap: 100 + 100 = 200 ≤ k = 255, so the closing is all 0.
+        let img = random_image(&mut rng, 100, 100, 0.5, true);
+        assert_eq!(close_linf(&img, 255), imageproc::morphology::close(&img, Norm::LInf, 255));
+        assert!(close_linf(&img, 255).pixels().all(|p| p[0] == 0));
+    }
+
+    #[test]
+    fn a_closing_fills_a_gap_narrower_than_twice_its_radius_and_keeps_a_wider_one() {
+        // Two 10 × 10 squares 3 px apart in a 40 × 20 image: k = 2 bridges the gap
+        // (dilation reaches 2 from each side), k = 1 does not.
+        let mut img = GrayImage::new(40, 20);
+        for y in 5..15 {
+            for x in (5..15).chain(18..28) {
+                img.put_pixel(x, y, image::Luma([255]));
+            }
+        }
+        let bridged = close_linf(&img, 2);
+        assert!((15..18).all(|x| bridged.get_pixel(x, 10)[0] == 255));
+        let kept = close_linf(&img, 1);
+        assert!((15..18).all(|x| kept.get_pixel(x, 10)[0] == 0));
+        // The squares themselves survive both.
+        assert_eq!(kept.get_pixel(5, 5)[0], 255);
+        assert_eq!(bridged.get_pixel(27, 14)[0], 255);
+    }
+}
