@@ -30,7 +30,6 @@ use imageproc::contrast::{threshold, ThresholdType};
 use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut, draw_polygon_mut, Canvas};
 use imageproc::point::Point;
 use imageproc::rect::Rect;
-use imageproc::region_labelling::{connected_components, Connectivity};
 use rayon::prelude::*;
 
 use super::{compartment_quad, filters, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
@@ -240,26 +239,20 @@ impl Steps<'_> {
             }
         }
         // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
-        let labels = connected_components(&closed, Connectivity::Four, Luma([0u8]));
-        let mut comps: Vec<Component> = Vec::new();
-        for (x, y, l) in labels.enumerate_pixels() {
-            let l = l[0] as usize;
-            if l == 0 {
-                continue;
-            }
-            let (fx, fy) = (x + win.x0, y + win.y0);
-            if comps.len() < l {
-                comps.resize(l, Component { first: (fy, fx), area: 0, sum_x: 0.0, sum_y: 0.0, bbox: [u32::MAX, u32::MAX, 0, 0] });
-            }
-            let s = &mut comps[l - 1];
-            if s.area == 0 {
-                s.first = (fy, fx);
-            }
-            s.area += 1;
-            s.sum_x += fx as f64;
-            s.sum_y += fy as f64;
-            s.bbox = [s.bbox[0].min(fx), s.bbox[1].min(fy), s.bbox[2].max(fx), s.bbox[3].max(fy)];
-        }
+        let comps: Vec<Component> = filters::regions(&closed)
+            .into_iter()
+            .map(|r| {
+                let (x0, y0) = (win.x0, win.y0);
+                Component {
+                    first: (r.first.0 + y0, r.first.1 + x0),
+                    area: r.area,
+                    // Integer sums are exact; as f64 they are exact below 2⁵³.
+                    sum_x: (r.sum_x + r.area * u64::from(x0)) as f64,
+                    sum_y: (r.sum_y + r.area * u64::from(y0)) as f64,
+                    bbox: [r.bbox[0] + x0, r.bbox[1] + y0, r.bbox[2] + x0, r.bbox[3] + y0],
+                }
+            })
+            .collect();
         let images = keep.then_some(Images { mask, masked, gray, thr, blurred, closed });
         Some((comps, images))
     }

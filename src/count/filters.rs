@@ -1,9 +1,10 @@
-//! Steps (f) and (g) of the blob counter, the same images as imageproc 0.27's
-//! `filter::gaussian_blur_f32` and `morphology::close(_, Norm::LInf, k)` give, bit
-//! for bit (parity tests below on random images, odd sizes and the edge cases),
-//! written as row loops the compiler vectorises: imageproc reads each pixel
-//! through per-pixel accessors and closes with two full two-pass distance
-//! transforms; these took about a third of the blob counter's time.
+//! Steps (f)–(h) of the blob counter, the same results as imageproc 0.27's
+//! `filter::gaussian_blur_f32`, `morphology::close(_, Norm::LInf, k)` and
+//! `region_labelling::connected_components(_, Four, _)` give, bit for bit
+//! (parity tests below on random images, odd sizes and the edge cases), written
+//! as row loops the compiler vectorises: imageproc reads each pixel through
+//! per-pixel accessors, closes with two full two-pass distance transforms and
+//! labels pixel by pixel; these took about half of the blob counter's time.
 //!
 //! - Blur: imageproc's kernel (radius ⌈2σ⌉, the Gaussian density normalised in
 //!   f32), a horizontal then a vertical pass with edge pixels repeated, each pass
@@ -14,6 +15,10 @@
 //!   outside the image counting as neither; done with sliding counts over rows
 //!   then columns. imageproc caps its distances at min(width + height, 255), so
 //!   when that cap is ≤ k every pixel is within reach: reproduced as it is.
+//! - Components: runs of nonzero pixels per row, joined to the overlapping runs
+//!   of the row above (4-connectivity) by union–find over runs; each
+//!   component's area, coordinate sums and bounding box, in the raster order of
+//!   its first pixel (imageproc's numbering).
 //!
 //! Must not: depend on anything but the image (no counter settings, no geometry).
 
@@ -108,18 +113,17 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
 /// (the square window clipped to the image): sliding counts along each row,
 /// then down each column.
 fn any_within(set: &[bool], w: usize, h: usize, k: usize) -> Vec<bool> {
-    // Along rows.
+    // Along rows: from the row's prefix counts, the count in [x − k, x + k].
     let mut rows = vec![false; w * h];
+    let mut prefix = vec![0u32; w + 1];
     for (src, dst) in set.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
-        let mut count = src[..k.min(w)].iter().filter(|&&b| b).count();
-        for x in 0..w {
-            if x + k < w && src[x + k] {
-                count += 1;
-            }
-            if x > k && src[x - k - 1] {
-                count -= 1;
-            }
-            dst[x] = count > 0;
+        let mut run = 0u32;
+        for (p, &b) in prefix[1..].iter_mut().zip(src) {
+            run += u32::from(b);
+            *p = run;
+        }
+        for (x, d) in dst.iter_mut().enumerate() {
+            *d = prefix[(x + k + 1).min(w)] > prefix[x.saturating_sub(k)];
         }
     }
     // Down columns: a running count per column.
@@ -166,6 +170,98 @@ pub fn close_linf(img: &GrayImage, k: u8) -> GrayImage {
         any_within(&background, w, h, usize::from(k)).into_iter().map(|near_bg| if near_bg { 0 } else { 255 }).collect()
     };
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
+}
+
+/// A 4-connected component of a binary image's nonzero pixels (step (h)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Region {
+    /// Its first pixel in raster order, (y, x).
+    pub first: (u32, u32),
+    pub area: u64,
+    /// Sums of its pixels' x and y.
+    pub sum_x: u64,
+    pub sum_y: u64,
+    /// [x_min, y_min, x_max, y_max].
+    pub bbox: [u32; 4],
+}
+
+/// The 4-connected components of `img`'s nonzero pixels in raster order of
+/// their first pixel — imageproc's `connected_components(img, Four, Luma([0]))`
+/// numbering when the foreground has one value (the closed image's 255) —
+/// from runs of each row joined to the overlapping runs of the row above
+/// (union–find over runs, not pixels).
+pub fn regions(img: &GrayImage) -> Vec<Region> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    // Runs: (y, x_start, x_end exclusive); row_start[y] = first run of row y.
+    let mut runs: Vec<(u32, u32, u32)> = Vec::new();
+    let mut row_start = Vec::with_capacity(h + 1);
+    for (y, row) in img.as_raw().chunks_exact(w.max(1)).take(h).enumerate() {
+        row_start.push(runs.len());
+        let mut x = 0;
+        while x < w {
+            if row[x] == 0 {
+                x += 1;
+                continue;
+            }
+            let s = x;
+            while x < w && row[x] != 0 {
+                x += 1;
+            }
+            runs.push((y as u32, s as u32, x as u32));
+        }
+    }
+    row_start.push(runs.len());
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for y in 1..h {
+        let (above, here) = (row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1]);
+        let mut a = above.start;
+        for r in here {
+            let (_, s, e) = runs[r];
+            // Skip the runs above that end before this one starts.
+            while a < above.end && runs[a].2 <= s {
+                a += 1;
+            }
+            let mut b = a;
+            while b < above.end && runs[b].1 < e {
+                let (ra, rb) = (root(&mut parent, r), root(&mut parent, b));
+                // The smaller index (earlier in raster order) stays the root.
+                if ra != rb {
+                    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                    parent[hi] = lo;
+                }
+                b += 1;
+            }
+        }
+    }
+    // Roots are each component's first run (the smallest index in it).
+    let mut index = vec![usize::MAX; runs.len()];
+    let mut out: Vec<Region> = Vec::new();
+    for r in 0..runs.len() {
+        let top = root(&mut parent, r);
+        let (y, s, e) = runs[r];
+        let len = u64::from(e - s);
+        let i = if top == r {
+            index[r] = out.len();
+            out.push(Region { first: (y, s), area: 0, sum_x: 0, sum_y: 0, bbox: [s, y, e - 1, y] });
+            out.len() - 1
+        } else {
+            index[top]
+        };
+        let g = &mut out[i];
+        g.area += len;
+        // s + (s + 1) + … + (e − 1).
+        g.sum_x += (u64::from(s) + u64::from(e - 1)) * len / 2;
+        g.sum_y += u64::from(y) * len;
+        g.bbox = [g.bbox[0].min(s), g.bbox[1].min(y), g.bbox[2].max(e - 1), g.bbox[3].max(y)];
+    }
+    out
 }
 
 #[cfg(test)]
@@ -249,6 +345,65 @@ mod tests {
         let img = random_image(&mut rng, 100, 100, 0.5, true);
         assert_eq!(close_linf(&img, 255), imageproc::morphology::close(&img, Norm::LInf, 255));
         assert!(close_linf(&img, 255).pixels().all(|p| p[0] == 0));
+    }
+
+    /// The old per-pixel statistics from imageproc's labels.
+    fn regions_from_imageproc(img: &GrayImage) -> Vec<Region> {
+        let labels = imageproc::region_labelling::connected_components(img, imageproc::region_labelling::Connectivity::Four, image::Luma([0u8]));
+        let mut out: Vec<Region> = Vec::new();
+        for (x, y, l) in labels.enumerate_pixels() {
+            let l = l[0] as usize;
+            if l == 0 {
+                continue;
+            }
+            if out.len() < l {
+                out.resize(l, Region { first: (u32::MAX, u32::MAX), area: 0, sum_x: 0, sum_y: 0, bbox: [u32::MAX, u32::MAX, 0, 0] });
+            }
+            let g = &mut out[l - 1];
+            if g.area == 0 {
+                g.first = (y, x);
+            }
+            g.area += 1;
+            g.sum_x += u64::from(x);
+            g.sum_y += u64::from(y);
+            g.bbox = [g.bbox[0].min(x), g.bbox[1].min(y), g.bbox[2].max(x), g.bbox[3].max(y)];
+        }
+        out
+    }
+
+    #[test]
+    fn the_components_are_imageprocs_in_its_order() {
+        let mut rng = SeedTree::new(13).stream("count/filters/test");
+        // imageproc 0.27's labelling panics on a 1 × 1 foreground image (an index
+        // assertion in its union–find); ours gives the one region.
+        let one = GrayImage::from_pixel(1, 1, image::Luma([255]));
+        assert_eq!(regions(&one), vec![Region { first: (0, 0), area: 1, sum_x: 0, sum_y: 0, bbox: [0, 0, 0, 0] }]);
+        for &(w, h) in SIZES.iter().filter(|&&(w, h)| w * h > 1) {
+            for p in [0.0, 0.2, 0.45, 0.6, 0.9, 1.0] {
+                let img = random_image(&mut rng, w, h, p, true);
+                assert_eq!(regions(&img), regions_from_imageproc(&img), "{w}×{h} p={p}");
+            }
+        }
+        for _ in 0..30 {
+            let img = rectangles(&mut rng, 90, 70);
+            assert_eq!(regions(&img), regions_from_imageproc(&img));
+        }
+        // A U shape: two runs in the top rows that only join at the bottom, so
+        // the component's first run is not the one that reaches the last row.
+        let mut u = GrayImage::new(7, 5);
+        for y in 0..5 {
+            for x in [1, 5] {
+                u.put_pixel(x, y, image::Luma([255]));
+            }
+        }
+        for x in 1..6 {
+            u.put_pixel(x, 4, image::Luma([255]));
+        }
+        let r = regions(&u);
+        assert_eq!(r, regions_from_imageproc(&u));
+        assert_eq!(r.len(), 1);
+        assert_eq!((r[0].first, r[0].area, r[0].bbox), ((0, 1), 13, [1, 0, 5, 4]));
+        assert_eq!((r[0].sum_x, r[0].sum_y), (4 + 4 * 5 + (1 + 2 + 3 + 4 + 5), 2 * (1 + 2 + 3) + 5 * 4));
     }
 
     #[test]
