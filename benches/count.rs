@@ -42,6 +42,9 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("count_4000x3000");
     g.throughput(Throughput::Elements(1));
     g.bench_function("count_rack", |b| b.iter(|| matches!(count_rack(frame, *rack, &geom, &params, false), RackOutcome::Counted(_))));
+    let (rack10, frame10) = (&frames[1].0, &frames[1].1);
+    g.bench_function("count_rack_10", |b| b.iter(|| matches!(count_rack(frame10, *rack10, &geom, &params, false), RackOutcome::Counted(_))));
+    g.bench_function("marker_10", |b| b.iter(|| marker::find_marker(frame10, *rack10).is_some()));
     g.bench_function("marker", |b| b.iter(|| marker::find_marker(frame, *rack).is_some()));
     g.bench_function("marker_full_res", |b| b.iter(|| detector.detect(&to_gray(frame)).len()));
     g.bench_function("blobs", |b| b.iter(|| blobs::count_blobs(frame, &corners, &geom, &h, &params, false).per_compartment.len()));

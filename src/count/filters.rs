@@ -12,8 +12,8 @@
 //!   the same additions in the same order per pixel, so the same floats.
 //! - Closing: dilation then erosion with the L∞ ball, i.e. "a foreground pixel
 //!   within Chebyshev distance k" then "no background pixel within k", pixels
-//!   outside the image counting as neither; done with sliding counts over rows
-//!   then columns. imageproc caps its distances at min(width + height, 255), so
+//!   outside the image counting as neither; done along rows then down columns with
+//!   ORs of doubling windows. imageproc caps its distances at min(width + height, 255), so
 //!   when that cap is ≤ k every pixel is within reach: reproduced as it is.
 //! - Components: runs of nonzero pixels per row, joined to the overlapping runs
 //!   of the row above (4-connectivity) by union–find over runs; each
@@ -86,8 +86,10 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
     let mut mid = vec![0u8; w * h];
     let mut padded = vec![0.0f32; w + 2 * r];
     for (row, out) in src.chunks_exact(w).zip(mid.chunks_exact_mut(w)) {
-        for (j, p) in padded.iter_mut().enumerate() {
-            *p = f32::from(row[j.saturating_sub(r).min(w - 1)]);
+        padded[..r].fill(f32::from(row[0]));
+        padded[r + w..].fill(f32::from(row[w - 1]));
+        for (p, &v) in padded[r..r + w].iter_mut().zip(row) {
+            *p = f32::from(v);
         }
         correlate_row(&padded, &kernel, &mut acc, out);
     }
@@ -109,46 +111,48 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
 }
 
-/// For each pixel, whether any `set` pixel lies within Chebyshev distance `k`
-/// (the square window clipped to the image): sliding counts along each row,
-/// then down each column.
-fn any_within(set: &[bool], w: usize, h: usize, k: usize) -> Vec<bool> {
-    // Along rows: from the row's prefix counts, the count in [x − k, x + k].
-    let mut rows = vec![false; w * h];
-    let mut prefix = vec![0u32; w + 1];
+/// `dst[i] = src[i] | src[i + span]` over `dst`'s length.
+fn or_shifted(src: &[u8], span: usize, dst: &mut [u8]) {
+    let n = dst.len();
+    for ((d, &a), &b) in dst.iter_mut().zip(&src[..n]).zip(&src[span..span + n]) {
+        *d = a | b;
+    }
+}
+
+/// For each pixel, 1 if any nonzero `set` pixel lies within Chebyshev distance
+/// `k` (the square window clipped to the image), else 0 (`set` holds 0 or 1).
+/// Separable: a window of 2k + 1 along each row, then down each column, each
+/// as the OR of two overlapping windows of the largest power of two ≤ 2k + 1,
+/// built by doubling (log₂ passes of byte ORs over zero-padded copies).
+fn any_within(set: &[u8], w: usize, h: usize, k: usize) -> Vec<u8> {
+    let len = 2 * k + 1;
+    // Along rows, in units of 1; down columns, in units of a row (w).
+    let mut rows = vec![0u8; w * h];
+    let (pw, mut a, mut b) = (w + 2 * k, vec![0u8; w + 2 * k], vec![0u8; w + 2 * k]);
     for (src, dst) in set.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
-        let mut run = 0u32;
-        for (p, &b) in prefix[1..].iter_mut().zip(src) {
-            run += u32::from(b);
-            *p = run;
+        a.fill(0);
+        a[k..k + w].copy_from_slice(src);
+        let mut span = 1;
+        while 2 * span <= len {
+            or_shifted(&a, span, &mut b[..pw - span]);
+            std::mem::swap(&mut a, &mut b);
+            span *= 2;
         }
-        for (x, d) in dst.iter_mut().enumerate() {
-            *d = prefix[(x + k + 1).min(w)] > prefix[x.saturating_sub(k)];
-        }
+        // a[i] = any over [i, i + span) of the padded row; x's window is [x, x + len).
+        or_shifted(&a, len - span, dst);
     }
-    // Down columns: a running count per column.
-    let mut counts = vec![0u32; w];
-    for row in rows.chunks_exact(w).take(k.min(h)) {
-        for (c, &b) in counts.iter_mut().zip(row) {
-            *c += u32::from(b);
-        }
+    let ph = h + 2 * k;
+    let mut a = vec![0u8; ph * w];
+    a[k * w..(k + h) * w].copy_from_slice(&rows);
+    let mut b = vec![0u8; ph * w];
+    let mut span = 1;
+    while 2 * span <= len {
+        or_shifted(&a, span * w, &mut b[..(ph - span) * w]);
+        std::mem::swap(&mut a, &mut b);
+        span *= 2;
     }
-    let mut out = vec![false; w * h];
-    for y in 0..h {
-        if y + k < h {
-            for (c, &b) in counts.iter_mut().zip(&rows[(y + k) * w..(y + k + 1) * w]) {
-                *c += u32::from(b);
-            }
-        }
-        if y > k {
-            for (c, &b) in counts.iter_mut().zip(&rows[(y - k - 1) * w..(y - k) * w]) {
-                *c -= u32::from(b);
-            }
-        }
-        for (o, &c) in out[y * w..(y + 1) * w].iter_mut().zip(&counts) {
-            *o = c > 0;
-        }
-    }
+    let mut out = vec![0u8; w * h];
+    or_shifted(&a, (len - span) * w, &mut out);
     out
 }
 
@@ -164,10 +168,9 @@ pub fn close_linf(img: &GrayImage, k: u8) -> GrayImage {
         // Dilation sets every pixel, then erosion clears every pixel.
         vec![0u8; w * h]
     } else {
-        let fg: Vec<bool> = img.as_raw().iter().map(|&v| v != 0).collect();
-        let dilated = any_within(&fg, w, h, usize::from(k));
-        let background: Vec<bool> = dilated.iter().map(|&d| !d).collect();
-        any_within(&background, w, h, usize::from(k)).into_iter().map(|near_bg| if near_bg { 0 } else { 255 }).collect()
+        let fg: Vec<u8> = img.as_raw().iter().map(|&v| u8::from(v != 0)).collect();
+        let background: Vec<u8> = any_within(&fg, w, h, usize::from(k)).into_iter().map(|d| 1 - d).collect();
+        any_within(&background, w, h, usize::from(k)).into_iter().map(|near_bg| if near_bg != 0 { 0 } else { 255 }).collect()
     };
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
 }
