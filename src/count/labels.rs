@@ -13,8 +13,9 @@
 //! than 100 even at the least light; other strong edges pass too and only cost a
 //! decode; a low-contrast photograph could fall below it), touching candidates are
 //! grouped, and each group's box is widened on every side (rxing wants the quiet
-//! zone and some surround) by 1.5 label heights ([`WIDENINGS`]); overlapping
-//! windows are merged and decoded in parallel (rayon). A window that read nothing
+//! zone and some surround) by 1.5 label heights ([`WIDENINGS`]); the windows
+//! (overlapping ones too: merged, stacked labels grow into windows of megapixels)
+//! are decoded in parallel (rayon). A window that read nothing
 //! is decoded again at the next widening (1, 2, then 3 label heights). Duplicates (one
 //! label read twice) are dropped as before.
 //!
@@ -82,7 +83,7 @@ pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) ->
     read_groups(&face, &groups, (x0, y0), geom, h, &WIDENINGS)
 }
 
-/// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1), disjoint.
+/// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1).
 /// `margin(x, y)` is the widening (px) for a group centred at face pixel (x, y).
 pub fn candidate_windows(face: &GrayImage, margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
     windows(&candidate_groups(face), face.dimensions(), margin)
@@ -162,11 +163,11 @@ fn group_blocks(hot: &[bool], bw: usize, (w, h): (u32, u32)) -> Vec<[u32; 4]> {
         .collect()
 }
 
-/// The groups' boxes widened by `margin`, at least MIN_WINDOW_PX, clipped to `size`,
-/// overlapping ones merged.
+/// The groups' boxes widened by `margin`, at least MIN_WINDOW_PX, clipped to
+/// `size`, without those inside another, in raster order of their top-left corner.
 fn windows(groups: &[[u32; 4]], (w, h): (u32, u32), margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
     // Pixel windows, widened, at least MIN_WINDOW_PX, clipped.
-    let mut wins: Vec<[u32; 4]> = groups
+    let wins: Vec<[u32; 4]> = groups
         .iter()
         .map(|g| {
             let [px0, py0, px1, py1] = *g;
@@ -182,30 +183,15 @@ fn windows(groups: &[[u32; 4]], (w, h): (u32, u32), margin: &dyn Fn(f64, f64) ->
             [x0, y0, x1, y1]
         })
         .collect();
-    // Merge overlapping windows until none overlap (a label is never split).
-    loop {
-        let mut merged = false;
-        let mut out: Vec<[u32; 4]> = Vec::with_capacity(wins.len());
-        for r in wins {
-            let mut r = r;
-            let mut k = 0;
-            while k < out.len() {
-                let o = out[k];
-                if r[0] < o[2] && o[0] < r[2] && r[1] < o[3] && o[1] < r[3] {
-                    r = [r[0].min(o[0]), r[1].min(o[1]), r[2].max(o[2]), r[3].max(o[3])];
-                    out.swap_remove(k);
-                    merged = true;
-                } else {
-                    k += 1;
-                }
-            }
-            out.push(r);
-        }
-        wins = out;
-        if !merged {
-            break;
-        }
-    }
+    // Each group keeps its own window: merging overlapping ones (as this did
+    // once) grows columns of stacked labels into windows of megapixels, on which
+    // rxing spends ~8× as long (rack 10 of the survey: two windows of 2.4 and
+    // 2.2 MP, 223 ms → 29 ms), and at low resolution reads fewer labels. A label
+    // read in two overlapping windows is one read (`read_groups` drops the
+    // duplicate). Windows inside another are dropped (ties: the first kept).
+    let inside = |a: &[u32; 4], b: &[u32; 4]| b[0] <= a[0] && b[1] <= a[1] && a[2] <= b[2] && a[3] <= b[3];
+    let keep: Vec<bool> = (0..wins.len()).map(|i| !wins.iter().enumerate().any(|(j, o)| j != i && inside(&wins[i], o) && (wins[i] != *o || j < i))).collect();
+    let mut wins: Vec<[u32; 4]> = wins.into_iter().zip(keep).filter_map(|(r, k)| k.then_some(r)).collect();
     wins.sort_unstable_by_key(|r| (r[1], r[0]));
     wins
 }
@@ -289,7 +275,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn windows_surround_high_contrast_patches_and_never_overlap() {
+    fn windows_surround_each_high_contrast_patch_and_none_lies_inside_another() {
         // Grey 120 with two ink-on-paper patches close together and one far away.
         let mut img = GrayImage::from_pixel(400, 300, image::Luma([120]));
         for (x0, y0) in [(40u32, 40u32), (70, 50), (300, 200)] {
@@ -307,16 +293,16 @@ mod tests {
             }
         }
         let wins = candidate_windows(&img, &|_, _| 10);
-        assert_eq!(wins.len(), 2, "{wins:?}");
-        // The first two patches share a window (their widened boxes overlap).
-        assert!(wins[0][0] <= 30 && wins[0][1] <= 30 && wins[0][2] >= 100 && wins[0][3] >= 80, "{wins:?}");
-        assert!(wins[1][0] <= 290 && wins[1][1] <= 190 && wins[1][2] >= 330 && wins[1][3] >= 230, "{wins:?}");
-        for (i, a) in wins.iter().enumerate() {
+        // One window per patch (the first two overlap and are kept apart): the
+        // patch's 4-px blocks widened by 10 px, then to MIN_WINDOW_PX = 48.
+        assert_eq!(wins, vec![[26, 26, 74, 74], [56, 36, 104, 84], [286, 186, 334, 234]], "{wins:?}");
+        for a in &wins {
             assert!(a[2] - a[0] >= MIN_WINDOW_PX && a[3] - a[1] >= MIN_WINDOW_PX);
-            for b in &wins[i + 1..] {
-                assert!(!(a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]), "{a:?} overlaps {b:?}");
-            }
         }
+        // A window inside another is dropped; an equal one is kept once.
+        // (the second widens to [96, 96, 144, 144]; the last is clipped at y = 0).
+        let groups = [[100, 100, 140, 140], [110, 110, 130, 130], [100, 100, 140, 140], [300, 10, 320, 30]];
+        assert_eq!(windows(&groups, (400, 300), &|_, _| 8), vec![[286, 0, 334, 44], [92, 92, 148, 148]]);
         // A flat image has none.
         assert!(candidate_windows(&GrayImage::from_pixel(64, 64, image::Luma([90])), &|_, _| 10).is_empty());
     }
