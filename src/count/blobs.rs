@@ -185,41 +185,46 @@ impl Steps<'_> {
         let (mut masked, mut gray) = if keep { (RgbImage::new(w, h), GrayImage::new(w, h)) } else { (RgbImage::new(0, 0), GrayImage::new(0, 0)) };
         // Flat-shaded frames repeat colours: remember the last paint test.
         let mut last: Option<([u8; 3], bool)> = None;
+        let mut paint_at = |rgb: [u8; 3]| match last {
+            Some((c, v)) if c == rgb => v,
+            _ => {
+                let v = self.is_paint(rgb);
+                last = Some((rgb, v));
+                v
+            }
+        };
+        let mut chroma = vec![0u8; w as usize];
         for y in 0..h {
             let src = &raw[(win.y0 + y) as usize * stride + win.x0 as usize * 3..][..w as usize * 3];
             let mrow = &mask.as_raw()[(y * w) as usize..][..w as usize];
             let trow = &mut thr.as_mut()[(y * w) as usize..][..w as usize];
+            if !keep {
+                // The chroma inside the mask (0 outside), branch-free; then the
+                // paint test only where the chroma passes (e) — at or below the
+                // threshold a pixel is 0 in (e) whatever the paint test says.
+                for ((c, px), &m) in chroma.iter_mut().zip(src.chunks_exact(3)).zip(mrow) {
+                    let (r, g, b) = (px[0], px[1], px[2]);
+                    *c = if m != 0 { r.max(g).max(b) - r.min(g).min(b) } else { 0 };
+                }
+                for ((tv, &c), px) in trow.iter_mut().zip(&chroma).zip(src.chunks_exact(3)) {
+                    if c > t && !paint_at([px[0], px[1], px[2]]) {
+                        *tv = 255;
+                    }
+                }
+                continue;
+            }
             for (x, ((m, px), tv)) in mrow.iter().zip(src.chunks_exact(3)).zip(trow.iter_mut()).enumerate() {
                 if *m == 0 {
                     continue;
                 }
                 let rgb = [px[0], px[1], px[2]];
                 let chroma = rgb[0].max(rgb[1]).max(rgb[2]) - rgb[0].min(rgb[1]).min(rgb[2]);
-                // A chroma at or below the threshold is 0 in (e) whatever the paint test says.
-                let g = if !keep && chroma <= t {
-                    0
-                } else {
-                    let paint = match last {
-                        Some((c, v)) if c == rgb => v,
-                        _ => {
-                            let v = self.is_paint(rgb);
-                            last = Some((rgb, v));
-                            v
-                        }
-                    };
-                    if paint {
-                        0
-                    } else {
-                        chroma
-                    }
-                };
+                let g = if paint_at(rgb) { 0 } else { chroma };
                 if g > t {
                     *tv = 255;
                 }
-                if keep {
-                    masked.put_pixel(x as u32, y, Rgb(rgb));
-                    gray.put_pixel(x as u32, y, Luma([g]));
-                }
+                masked.put_pixel(x as u32, y, Rgb(rgb));
+                gray.put_pixel(x as u32, y, Luma([g]));
             }
         }
         // (f) blur, (g) closing, kept inside the mask (it must not bridge across a shelf board).
@@ -229,14 +234,10 @@ impl Steps<'_> {
         if self.k > 0 {
             closed = filters::close_linf(&closed, self.k);
         }
-        for (c, m) in closed.pixels_mut().zip(mask.pixels()) {
-            let inside = match own {
-                Some(id) => m[0] == id,
-                None => m[0] != 0,
-            };
-            if !inside {
-                c[0] = 0;
-            }
+        let (cl, mk) = (closed.as_mut(), mask.as_raw());
+        match own {
+            Some(id) => cl.iter_mut().zip(mk).for_each(|(c, &m)| *c &= if m == id { 0xff } else { 0 }),
+            None => cl.iter_mut().zip(mk).for_each(|(c, &m)| *c &= if m != 0 { 0xff } else { 0 }),
         }
         // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
         let comps: Vec<Component> = filters::regions(&closed)
@@ -262,18 +263,16 @@ impl Steps<'_> {
 fn masks_touch(mask: &GrayImage) -> bool {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let raw = mask.as_raw();
+    // Two nonzero, different values (branch-free, so the row loops vectorise).
+    let clash = |acc: u8, (&a, &b): (&u8, &u8)| acc | (u8::from(a != 0) & u8::from(b != 0) & u8::from(a != b));
     for y in 0..h {
         let row = &raw[y * w..(y + 1) * w];
-        for x in 0..w {
-            let a = row[x];
-            if a == 0 {
-                continue;
-            }
-            let right = if x + 1 < w { row[x + 1] } else { 0 };
-            let down = if y + 1 < h { raw[(y + 1) * w + x] } else { 0 };
-            if (right != 0 && right != a) || (down != 0 && down != a) {
-                return true;
-            }
+        let mut any = row.iter().zip(&row[1.min(w)..]).fold(0, clash);
+        if y + 1 < h {
+            any |= row.iter().zip(&raw[(y + 1) * w..(y + 2) * w]).fold(0, clash);
+        }
+        if any != 0 {
+            return true;
         }
     }
     false

@@ -43,18 +43,13 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
     k
 }
 
-/// imageproc's `Clamp<f32> for u8`: truncation inside (0, 255), the ends outside.
+/// imageproc's `Clamp<f32> for u8` (truncation inside (0, 255), 0 at or below
+/// 0, 255 at or above 255) is what Rust's saturating `as u8` does for every
+/// number (they differ only on NaN, which a blur of finite pixels cannot give);
+/// `as` lets the row loops vectorise.
 #[inline]
 fn clamp_u8(x: f32) -> u8 {
-    if x < 255.0 {
-        if x > 0.0 {
-            x as u8
-        } else {
-            0
-        }
-    } else {
-        255
-    }
+    x as u8
 }
 
 /// `acc[x] = Σ_i kernel[i] · src[x + i]` in tap order, then truncated into `out`.
@@ -303,6 +298,17 @@ mod tests {
     }
 
     const SIZES: [(u32, u32); 9] = [(1, 1), (1, 7), (7, 1), (2, 3), (5, 5), (13, 4), (31, 17), (64, 48), (97, 3)];
+
+    #[test]
+    fn the_cast_is_imageprocs_clamp_on_every_number() {
+        use imageproc::definitions::Clamp;
+        let mut xs =
+            vec![f32::NEG_INFINITY, -1e30, -256.0, -1.0, -0.5, -0.0, 0.0, 1e-30, 0.5, 0.999_999_9, 1.0, 127.5, 254.999_98, 255.0, 255.5, 1e30, f32::INFINITY];
+        xs.extend((0..=2600).map(|i| i as f32 * 0.1 - 2.0));
+        for x in xs {
+            assert_eq!(clamp_u8(x), <u8 as Clamp<f32>>::clamp(x), "{x}");
+        }
+    }
 
     #[test]
     fn the_blur_is_imageprocs_bit_for_bit() {
