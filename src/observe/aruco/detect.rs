@@ -41,8 +41,8 @@
 //!   defaults are off; [`CornerRefinement::EdgeLines`] is the refinement offered).
 //! - Output is sorted by id (OpenCV returns candidates in its internal order).
 //!
-//! Steps 1–3 run per threshold window in parallel (rayon): one integral image
-//! shared by the windows, each window's threshold written straight into the
+//! Steps 1–3 run per threshold window in parallel (rayon): box sums streamed
+//! down the image row by row (no integral image), each window's threshold written straight into the
 //! one-byte label buffer its contours are followed on; the windows'
 //! candidates are joined in window order, so the result does not depend on
 //! the thread count.
@@ -233,14 +233,15 @@ impl Detector {
         // OpenCV's parallel_for_ over the windows); concatenated in window
         // order, so the candidates are the same whatever the thread count.
         let windows = self.params.windows();
-        let Some(integral) = Integral::new(gray, &windows) else { return Vec::new() };
         let idelta = self.params.adaptive_thresh_constant.floor() as i32;
         let per_window: Vec<Vec<Candidate>> = windows
             .par_iter()
             .map(|&win| {
                 let mut labels = Labels::new(w as usize, h as usize);
-                for y in 0..h as usize {
-                    integral.threshold_row(win, idelta, y, 1, labels.row_mut(y));
+                if let Some(mut rows) = BoxRows::new(gray, win) {
+                    for y in 0..h as usize {
+                        rows.threshold_next(idelta, 1, labels.row_mut(y));
+                    }
                 }
                 let mut found = Vec::new();
                 self.find_marker_contours(&mut labels, &mut found);
@@ -640,90 +641,94 @@ fn gray_px(r: u8, g: u8, b: u8) -> u8 {
 /// Written here rather than taken from imageproc's `adaptive_threshold`, which
 /// truncates the window at the image edge, floors the mean and runs about six times
 /// slower (bounds-checked per-pixel access, one integral image per call); this one
-/// builds a single integral image of the edge-replicated image for all windows.
+/// streams each window's box sums down the edge-replicated image ([`BoxRows`]).
 pub fn thresholds_inv(gray: &GrayImage, windows: &[u32], constant: f64) -> Vec<GrayImage> {
     let (w, h) = (gray.width() as usize, gray.height() as usize);
-    let Some(integral) = Integral::new(gray, windows) else {
-        return windows.iter().map(|_| GrayImage::new(gray.width(), gray.height())).collect();
-    };
     let idelta = constant.floor() as i32;
     windows
         .par_iter()
         .map(|&win| {
             let mut out = vec![0u8; w * h];
-            for (y, row) in out.chunks_exact_mut(w).enumerate() {
-                integral.threshold_row(win, idelta, y, 255, row);
+            if let Some(mut rows) = BoxRows::new(gray, win) {
+                for row in out.chunks_exact_mut(w) {
+                    rows.threshold_next(idelta, 255, row);
+                }
             }
             GrayImage::from_raw(w as u32, h as u32, out).unwrap_or_else(|| GrayImage::new(w as u32, h as u32))
         })
         .collect()
 }
 
-/// The integral image of a grey image with its edges replicated `pad` pixels
-/// on every side (`pad` = the largest window's radius), built once and shared
-/// by the windows' thresholds ([`Integral::threshold_row`]).
-struct Integral<'a> {
+/// The `win` × `win` box sums of a grey image with its edges replicated, one row
+/// at a time from the top ([`BoxRows::threshold_next`]): per column, the sum of
+/// the window's rows (updated by one row in, one row out per step), then along
+/// the row a prefix sum of those column sums with the end columns replicated.
+/// Streaming, so no integral image of the whole picture (66 MB at 16 MP, and its
+/// page faults) is built; the sums are the same integers.
+struct BoxRows<'a> {
     src: &'a [u8],
     w: usize,
     h: usize,
-    pad: usize,
-    /// Row length of `sums`: the padded width + 1.
-    stride: usize,
-    /// (padded width + 1) × (padded height + 1), row-major; wrapping sums.
-    sums: Vec<u32>,
+    /// The window's radius: `win / 2`.
+    r: usize,
+    /// The next row to threshold.
+    y: usize,
+    /// Per column, the sum over rows y − r … y + r (clamped to the image).
+    cols: Vec<u32>,
+    /// Prefix sums of `cols` with its ends replicated `r` times (w + 2r + 1;
+    /// wrapping: a window's sum is still exact modulo 2³²).
+    prefix: Vec<u32>,
 }
 
-impl<'a> Integral<'a> {
-    /// `None` for an empty image.
-    fn new(gray: &'a GrayImage, windows: &[u32]) -> Option<Self> {
+impl<'a> BoxRows<'a> {
+    /// `None` for an empty image. `win` is odd.
+    fn new(gray: &'a GrayImage, win: u32) -> Option<Self> {
         let (w, h) = (gray.width() as usize, gray.height() as usize);
         if w == 0 || h == 0 {
             return None;
         }
-        let pad = windows.iter().map(|&win| (win / 2) as usize).max().unwrap_or(0);
-        let (pw, ph) = (w + 2 * pad, h + 2 * pad);
         let src = gray.as_raw();
-        let stride = pw + 1;
-        let mut sums = vec![0u32; stride * (ph + 1)];
-        let mut prow = vec![0u32; pw];
-        for py in 0..ph {
-            let y = py.saturating_sub(pad).min(h - 1);
-            let row = &src[y * w..(y + 1) * w];
-            // The row with its ends replicated `pad` times.
-            prow[..pad].fill(row[0] as u32);
-            prow[pad + w..].fill(row[w - 1] as u32);
-            for (d, &v) in prow[pad..pad + w].iter_mut().zip(row) {
-                *d = v as u32;
-            }
-            let (done, rest) = sums.split_at_mut((py + 1) * stride);
-            let above = &done[py * stride + 1..(py + 1) * stride];
-            let mut run = 0u32;
-            // Wrapping: a window's sum is still exact modulo 2³² on huge images.
-            for ((cell, &up), &v) in rest[1..stride].iter_mut().zip(above).zip(&prow) {
-                run = run.wrapping_add(v);
-                *cell = up.wrapping_add(run);
+        let r = (win / 2) as usize;
+        // Rows −r … r of row 0's window: row 0 counted r + 1 times (the replicated
+        // top edge), then rows 1 … r (each clamped to the last row).
+        let mut cols: Vec<u32> = src[..w].iter().map(|&v| u32::from(v).wrapping_mul(r as u32 + 1)).collect();
+        for dy in 1..=r {
+            let sy = dy.min(h - 1);
+            for (c, &v) in cols.iter_mut().zip(&src[sy * w..(sy + 1) * w]) {
+                *c = c.wrapping_add(u32::from(v));
             }
         }
-        Some(Integral { src, w, h, pad, stride, sums })
+        Some(BoxRows { src, w, h, r, y: 0, cols, prefix: vec![0; w + 2 * r + 1] })
     }
 
-    /// Row `y` of the inverted threshold for window `win` (odd, at most
-    /// 2 `pad` + 1) into `out` (`w` long): `fg` where the pixel is at least
-    /// `idelta` below its window's rounded mean, else 0.
-    fn threshold_row(&self, win: u32, idelta: i32, y: usize, fg: u8, out: &mut [u8]) {
-        let (w, pad, stride) = (self.w, self.pad, self.stride);
-        debug_assert!(y < self.h);
-        let r = ((win / 2) as usize).min(pad);
+    /// The next row of the inverted threshold into `out` (`w` long): `fg` where the
+    /// pixel is at least `idelta` below its window's rounded mean, else 0.
+    fn threshold_next(&mut self, idelta: i32, fg: u8, out: &mut [u8]) {
+        let (w, h, r, y) = (self.w, self.h, self.r, self.y);
+        debug_assert!(y < h);
+        // Prefix sums along the row: r copies of the first column sum, the w
+        // column sums, r copies of the last.
+        let (first, last) = (self.cols[0], self.cols[w - 1]);
+        let mut run = 0u32;
+        let prefix = &mut self.prefix;
+        let (head, rest) = prefix[1..].split_at_mut(r);
+        for p in head {
+            run = run.wrapping_add(first);
+            *p = run;
+        }
+        let (mid, tail) = rest.split_at_mut(w);
+        for (p, &c) in mid.iter_mut().zip(&self.cols) {
+            run = run.wrapping_add(c);
+            *p = run;
+        }
+        for p in tail {
+            run = run.wrapping_add(last);
+            *p = run;
+        }
         let k = 2 * r + 1;
         let area = (k * k) as u32;
-        let integral = &self.sums;
-        // Window rows y − r … y + r in padded coordinates: y + pad − r … y + pad + r.
-        let top = &integral[(y + pad - r) * stride..(y + pad - r + 1) * stride];
-        let bot = &integral[(y + pad + r + 1) * stride..(y + pad + r + 2) * stride];
         let srow = &self.src[y * w..(y + 1) * w];
-        let (lo, hi) = (pad - r, pad + r + 1);
-        let (tl, tr) = (&top[lo..lo + w], &top[hi..hi + w]);
-        let (bl, br) = (&bot[lo..lo + w], &bot[hi..hi + w]);
+        let (lo, hi) = (&prefix[..w], &prefix[k..k + w]);
         // p ≤ round(sum / area) − δ  ⇔  (p + δ)·2·area ≤ 2·sum + area (the area
         // is odd, so the mean has no ties; no division per pixel). δ outside
         // [−256, 256] decides the same as its nearest end (0 ≤ p, mean ≤ 255), so
@@ -734,18 +739,28 @@ impl<'a> Integral<'a> {
         let out = &mut out[..w];
         if area <= 2_000_000 {
             let (two_area, area) = (2 * area as i32, area as i32);
-            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
-                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i32;
+            for (((o, &p), &a), &b) in out.iter_mut().zip(srow).zip(hi).zip(lo) {
+                let sum = a.wrapping_sub(b) as i32;
                 let lhs = (p as i32 + delta).wrapping_mul(two_area);
                 *o = if lhs <= sum.wrapping_mul(2).wrapping_add(area) { fg } else { 0 };
             }
         } else {
             let (two_area, area) = (2 * area as i64, area as i64);
-            for (((((o, &p), &a), &b), &c), &d) in out.iter_mut().zip(srow).zip(br).zip(tl).zip(tr).zip(bl) {
-                let sum = a.wrapping_add(b).wrapping_sub(c).wrapping_sub(d) as i64;
+            for (((o, &p), &a), &b) in out.iter_mut().zip(srow).zip(hi).zip(lo) {
+                let sum = a.wrapping_sub(b) as i64;
                 *o = if (p as i64 + delta as i64) * two_area <= 2 * sum + area { fg } else { 0 };
             }
         }
+        // Slide the column sums down a row: row y + r + 1 in, row y − r out (both
+        // clamped to the image).
+        if y + 1 < h {
+            let (add, sub) = ((y + r + 1).min(h - 1), y.saturating_sub(r));
+            let (add, sub) = (&self.src[add * w..(add + 1) * w], &self.src[sub * w..(sub + 1) * w]);
+            for ((c, &a), &s) in self.cols.iter_mut().zip(add).zip(sub) {
+                *c = c.wrapping_add(u32::from(a)).wrapping_sub(u32::from(s));
+            }
+        }
+        self.y += 1;
     }
 }
 
@@ -974,6 +989,33 @@ mod tests {
                     let mean = (sum as f64 / (win as f64 * win as f64)).round() as i64;
                     let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - constant.floor() as i64;
                     assert_eq!(out.get_pixel(x as u32, y as u32)[0] == 255, fg, "win {win}, C {constant} at ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn threshold_of_thin_and_tiny_images_matches_the_replicated_border_mean() {
+        // One-row, one-column and tiny images, where a window's rows and columns
+        // are mostly replicated edge pixels (the streamed sums' start and end).
+        for (w, h) in [(1u32, 1u32), (1, 9), (9, 1), (2, 2), (5, 3), (3, 40), (40, 2)] {
+            let img = GrayImage::from_fn(w, h, |x, y| Luma([((x * 71 + y * 43 + x * y * 13) % 256) as u8]));
+            for win in [3u32, 5, 13, 23] {
+                let out = threshold_inv(&img, win, 5.0);
+                let r = (win / 2) as i64;
+                for y in 0..h as i64 {
+                    for x in 0..w as i64 {
+                        let mut sum = 0i64;
+                        for dy in -r..=r {
+                            for dx in -r..=r {
+                                let (sx, sy) = ((x + dx).clamp(0, w as i64 - 1), (y + dy).clamp(0, h as i64 - 1));
+                                sum += img.get_pixel(sx as u32, sy as u32)[0] as i64;
+                            }
+                        }
+                        let mean = (sum as f64 / (win * win) as f64).round() as i64;
+                        let fg = (img.get_pixel(x as u32, y as u32)[0] as i64) <= mean - 5;
+                        assert_eq!(out.get_pixel(x as u32, y as u32)[0] == 255, fg, "{w}×{h} win {win} at ({x}, {y})");
+                    }
                 }
             }
         }
