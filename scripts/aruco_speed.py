@@ -5,7 +5,9 @@ median over ``--reps`` runs of
 
 - vfmbench: ``vfmbench detect --json --timing`` (decode = read + grey,
   detect = the detector), one process for all images per repetition;
-- OpenCV: ``cv2.imread`` + ``cvtColor`` (decode) and ``detectMarkers`` (detect),
+- OpenCV: ``cv2.imread`` + ``cvtColor`` (decode) and ``detectMarkers`` (detect);
+  with ``--cv-read gray``, ``cv2.imread(IMREAD_GRAYSCALE)`` as the decode (for a
+  colour JPEG libjpeg then decodes the luma channel only, as vfmbench does),
 
 and the number of markers each finds. ``--size WxH`` first resizes every image
 to that size (``INTER_AREA``, written as PNG to a temporary folder) so both
@@ -14,6 +16,7 @@ Run by hand (CI does not run Python)::
 
     python3 scripts/aruco_speed.py --vfmbench target/debug/vfmbench IMAGES...
     python3 scripts/aruco_speed.py --vfmbench target/debug/vfmbench --size 640x480 IMAGES...
+    python3 scripts/aruco_speed.py --vfmbench target/debug/vfmbench --cv-read gray IMAGES...
 """
 
 import argparse
@@ -35,6 +38,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--size", help="resize every image to WxH first")
     ap.add_argument("--threads", type=int, help="worker threads for both (default: all cores)")
+    ap.add_argument("--cv-read", choices=["color", "gray"], default="color", help="OpenCV's decode: imread colour + cvtColor (default) or IMREAD_GRAYSCALE")
     a = ap.parse_args()
     if a.threads:
         cv2.setNumThreads(a.threads)
@@ -63,8 +67,11 @@ def main() -> None:
                 found.setdefault(r["image"], [0, 0])[0] = len(r["markers"])
             for p in images:
                 t0 = time.perf_counter()
-                img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-                gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+                if a.cv_read == "gray":
+                    gray = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+                else:
+                    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+                    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
                 t1 = time.perf_counter()
                 _, ids, _ = det.detectMarkers(gray)
                 t2 = time.perf_counter()
