@@ -19,7 +19,7 @@
 use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
-use crate::observe::aruco::{refine::refine_corners, to_gray, Detector, DetectorParams};
+use crate::observe::aruco::{for_each_rgb, refine::refine_corners, to_gray, Detector, DetectorParams};
 
 /// Frames whose larger side is below this are searched at full resolution.
 pub const REDUCED_SIDE_PX: u32 = 1000;
@@ -61,24 +61,9 @@ pub fn reduced_gray(frame: &RgbImage, f: u32) -> GrayImage {
 }
 
 /// `acc[x] += 299 r + 587 g + 114 b` for each pixel `x` of the interleaved RGB
-/// row `rgb`, in blocks of 16 de-interleaved first so the arithmetic runs on
-/// whole vectors.
+/// row `rgb` (vectorised by `aruco::for_each_rgb`).
 fn weighted_row_add(rgb: &[u8], acc: &mut [u32]) {
-    const BLOCK: usize = 16;
-    let mut accs = acc.chunks_exact_mut(BLOCK);
-    let mut ins = rgb.chunks_exact(3 * BLOCK);
-    for (a, px) in (&mut accs).zip(&mut ins) {
-        let (mut r, mut g, mut b) = ([0u8; BLOCK], [0u8; BLOCK], [0u8; BLOCK]);
-        for (k, p) in px.chunks_exact(3).enumerate() {
-            (r[k], g[k], b[k]) = (p[0], p[1], p[2]);
-        }
-        for (k, a) in a.iter_mut().enumerate() {
-            *a += 299 * u32::from(r[k]) + 587 * u32::from(g[k]) + 114 * u32::from(b[k]);
-        }
-    }
-    for (a, p) in accs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
-        *a += 299 * u32::from(p[0]) + 587 * u32::from(p[1]) + 114 * u32::from(p[2]);
-    }
+    for_each_rgb(rgb, acc, |a, r, g, b| *a += 299 * u32::from(r) + 587 * u32::from(g) + 114 * u32::from(b));
 }
 
 /// The corners (clockwise from the marker's top-left, full-resolution pixels) of

@@ -603,21 +603,28 @@ pub fn to_gray_into(rgb: &[u8], out: &mut [u8]) {
 
 /// [`to_gray`] of the interleaved RGB pixels `raw` into `out`.
 fn gray_band(raw: &[u8], out: &mut [u8]) {
+    for_each_rgb(raw, out, |o, r, g, b| *o = gray_px(r, g, b));
+}
+
+/// `f(&mut out[x], r, g, b)` for each pixel `x` of the interleaved RGB row
+/// `rgb`, in blocks of 16 pixels de-interleaved first, so that `f`'s arithmetic
+/// runs on whole vectors (the grey conversions here and in `count::marker`).
+#[inline(always)]
+pub fn for_each_rgb<T>(rgb: &[u8], out: &mut [T], f: impl Fn(&mut T, u8, u8, u8)) {
     const BLOCK: usize = 16;
     let mut outs = out.chunks_exact_mut(BLOCK);
-    let mut ins = raw.chunks_exact(3 * BLOCK);
+    let mut ins = rgb.chunks_exact(3 * BLOCK);
     for (o, px) in (&mut outs).zip(&mut ins) {
-        // De-interleaved first, so the arithmetic runs on whole vectors.
         let (mut r, mut g, mut b) = ([0u8; BLOCK], [0u8; BLOCK], [0u8; BLOCK]);
         for (k, p) in px.chunks_exact(3).enumerate() {
             (r[k], g[k], b[k]) = (p[0], p[1], p[2]);
         }
         for (k, o) in o.iter_mut().enumerate() {
-            *o = gray_px(r[k], g[k], b[k]);
+            f(o, r[k], g[k], b[k]);
         }
     }
     for (o, p) in outs.into_remainder().iter_mut().zip(ins.remainder().chunks_exact(3)) {
-        *o = gray_px(p[0], p[1], p[2]);
+        f(o, p[0], p[1], p[2]);
     }
 }
 
