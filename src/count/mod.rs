@@ -7,7 +7,8 @@
 //! for the labels.
 //!
 //! Owns: finding the rack's marker fast (`marker`: a reduced copy, corners refined
-//! at full resolution), the paper's steps (b)–(h) (`blobs`), the label counter (`labels`), the
+//! at full resolution), the paper's steps (b)–(h) (`blobs`; its blur, closing and
+//! components in `filters`, bit-identical to imageproc's), the label counter (`labels`), the
 //! rack's plane ↔ image mapping from the marker's homography (`homography`),
 //! which compartments are in view, and the intermediate images (Figure 6 panels).
 //! Scoring against ground truth is `score`, the only part that sees it.
