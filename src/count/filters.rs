@@ -58,7 +58,7 @@ fn correlate_row(src_f: &[f32], kernel: &[f32], acc: &mut [f32], out: &mut [u8])
     acc.fill(0.0);
     for (i, &k) in kernel.iter().enumerate() {
         for (a, &p) in acc.iter_mut().zip(&src_f[i..i + w]) {
-            *a = *a + p * k;
+            *a += p * k;
         }
     }
     for (o, &a) in out.iter_mut().zip(acc.iter()) {
@@ -96,7 +96,7 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
         for (i, &k) in kernel.iter().enumerate() {
             let sy = (y + i).saturating_sub(r).min(h - 1);
             for (a, &p) in acc.iter_mut().zip(&mid_f[sy * w..(sy + 1) * w]) {
-                *a = *a + p * k;
+                *a += p * k;
             }
         }
         for (o, &a) in orow.iter_mut().zip(acc.iter()) {
