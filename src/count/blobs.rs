@@ -32,7 +32,8 @@ use imageproc::point::Point;
 use imageproc::rect::Rect;
 use rayon::prelude::*;
 
-use super::{compartment_quad, filters, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
+use super::filters::{self, Region};
+use super::{compartment_quad, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
 
 /// What the blob counter found.
 pub struct BlobResult {
@@ -103,17 +104,6 @@ impl Canvas for WindowCanvas {
     }
 }
 
-/// A connected component of the closed image, in frame coordinates.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Component {
-    /// Its first pixel in raster order (y, x): the order imageproc numbers components in.
-    first: (u32, u32),
-    area: u64,
-    sum_x: f64,
-    sum_y: f64,
-    bbox: [u32; 4],
-}
-
 /// The intermediate images of one window (frame-sized for the Figure 6 panels).
 struct Images {
     mask: GrayImage,
@@ -157,7 +147,7 @@ impl Steps<'_> {
     /// the closing is kept inside that compartment's mask alone and `None` is
     /// returned if two compartments' masks touch in the window (their blobs could
     /// then join). Without it, the whole mask (the paper's steps as written).
-    fn run(&self, win: Window, only: Option<usize>, keep: bool) -> Option<(Vec<Component>, Option<Images>)> {
+    fn run(&self, win: Window, only: Option<usize>, keep: bool) -> Option<(Vec<Region>, Option<Images>)> {
         let (w, h) = (win.width(), win.height());
         let full = self.frame.dimensions();
         let mut canvas = WindowCanvas { full, win, img: GrayImage::new(w, h) };
@@ -240,20 +230,8 @@ impl Steps<'_> {
             None => cl.iter_mut().zip(mk).for_each(|(c, &m)| *c &= if m != 0 { 0xff } else { 0 }),
         }
         // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
-        let comps: Vec<Component> = filters::regions(&closed)
-            .into_iter()
-            .map(|r| {
-                let (x0, y0) = (win.x0, win.y0);
-                Component {
-                    first: (r.first.0 + y0, r.first.1 + x0),
-                    area: r.area,
-                    // Integer sums are exact; as f64 they are exact below 2⁵³.
-                    sum_x: (r.sum_x + r.area * u64::from(x0)) as f64,
-                    sum_y: (r.sum_y + r.area * u64::from(y0)) as f64,
-                    bbox: [r.bbox[0] + x0, r.bbox[1] + y0, r.bbox[2] + x0, r.bbox[3] + y0],
-                }
-            })
-            .collect();
+        // In frame coordinates.
+        let comps: Vec<Region> = filters::regions(&closed).into_iter().map(|r| r.shifted(win.x0, win.y0)).collect();
         let images = keep.then_some(Images { mask, masked, gray, thr, blurred, closed });
         Some((comps, images))
     }
@@ -308,7 +286,7 @@ fn count_blobs_with(
     let k = (p.close_m * px_per_m).round().clamp(0.0, 255.0) as u8;
     let steps = Steps { frame, quads: &quads, p, paint: p.rack_paint_rgb.iter().map(|c| super::hue_sat(*c)).collect(), k };
     let whole = Window { x0: 0, y0: 0, x1: w, y1: hgt };
-    let windowed_run = || -> Option<Vec<Component>> {
+    let windowed_run = || -> Option<Vec<Region>> {
         let reach = steps.reach() as i64;
         let wins: Vec<(usize, Window)> = quads
             .iter()
@@ -322,8 +300,8 @@ fn count_blobs_with(
                 (hi_x > lo_x && hi_y > lo_y).then_some((i, Window { x0: lo_x, y0: lo_y, x1: hi_x, y1: hi_y }))
             })
             .collect();
-        let parts: Vec<Option<Vec<Component>>> = wins.par_iter().map(|&(i, win)| steps.run(win, Some(i), false).map(|(c, _)| c)).collect();
-        let mut all: Vec<Component> = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter().flatten().collect();
+        let parts: Vec<Option<Vec<Region>>> = wins.par_iter().map(|&(i, win)| steps.run(win, Some(i), false).map(|(c, _)| c)).collect();
+        let mut all: Vec<Region> = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter().flatten().collect();
         // The whole frame's numbering: raster order of each component's first pixel.
         all.sort_by_key(|c| c.first);
         Some(all)
@@ -338,7 +316,8 @@ fn count_blobs_with(
         if c.area == 0 {
             continue;
         }
-        let centroid = [c.sum_x / c.area as f64, c.sum_y / c.area as f64];
+        // The sums are exact integers, and exact as f64 below 2⁵³.
+        let centroid = [c.sum_x as f64 / c.area as f64, c.sum_y as f64 / c.area as f64];
         let Some(pc) = h.to_plane(centroid) else { continue };
         let scale = h.area_scale(pc).unwrap_or(px_per_m2);
         if (c.area as f64) < p.min_blob_frac * SMALLEST_BOX_FRONT_M2 * scale {

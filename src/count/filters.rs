@@ -183,6 +183,19 @@ pub struct Region {
     pub bbox: [u32; 4],
 }
 
+impl Region {
+    /// The same region with its pixels moved by (`dx`, `dy`) (a window's origin in the frame).
+    pub fn shifted(self, dx: u32, dy: u32) -> Region {
+        Region {
+            first: (self.first.0 + dy, self.first.1 + dx),
+            area: self.area,
+            sum_x: self.sum_x + self.area * u64::from(dx),
+            sum_y: self.sum_y + self.area * u64::from(dy),
+            bbox: [self.bbox[0] + dx, self.bbox[1] + dy, self.bbox[2] + dx, self.bbox[3] + dy],
+        }
+    }
+}
+
 /// The 4-connected components of `img`'s nonzero pixels in raster order of
 /// their first pixel — imageproc's `connected_components(img, Four, Luma([0]))`
 /// numbering when the foreground has one value (the closed image's 255) —

@@ -167,7 +167,7 @@ fn group_blocks(hot: &[bool], bw: usize, (w, h): (u32, u32)) -> Vec<[u32; 4]> {
 /// `size`, without those inside another, in raster order of their top-left corner.
 fn windows(groups: &[[u32; 4]], (w, h): (u32, u32), margin: &dyn Fn(f64, f64) -> u32) -> Vec<[u32; 4]> {
     // Pixel windows, widened, at least MIN_WINDOW_PX, clipped.
-    let wins: Vec<[u32; 4]> = groups
+    let mut wins: Vec<[u32; 4]> = groups
         .iter()
         .map(|g| {
             let [px0, py0, px1, py1] = *g;
@@ -188,12 +188,11 @@ fn windows(groups: &[[u32; 4]], (w, h): (u32, u32), margin: &dyn Fn(f64, f64) ->
     // rxing spends ~8× as long (rack 10 of the survey: two windows of 2.4 and
     // 2.2 MP, 223 ms → 29 ms), and at low resolution reads fewer labels. A label
     // read in two overlapping windows is one read (`read_groups` drops the
-    // duplicate). Windows inside another are dropped (ties: the first kept).
-    let inside = |a: &[u32; 4], b: &[u32; 4]| b[0] <= a[0] && b[1] <= a[1] && a[2] <= b[2] && a[3] <= b[3];
-    let keep: Vec<bool> = (0..wins.len()).map(|i| !wins.iter().enumerate().any(|(j, o)| j != i && inside(&wins[i], o) && (wins[i] != *o || j < i))).collect();
-    let mut wins: Vec<[u32; 4]> = wins.into_iter().zip(keep).filter_map(|(r, k)| k.then_some(r)).collect();
-    wins.sort_unstable_by_key(|r| (r[1], r[0]));
-    wins
+    // duplicate). Equal windows are kept once, windows inside another dropped.
+    wins.sort_unstable_by_key(|r| (r[1], r[0], r[3], r[2]));
+    wins.dedup();
+    let inside = |a: &[u32; 4], b: &[u32; 4]| a != b && b[0] <= a[0] && b[1] <= a[1] && a[2] <= b[2] && a[3] <= b[3];
+    wins.iter().filter(|a| !wins.iter().any(|b| inside(a, b))).copied().collect()
 }
 
 /// Decode the labels in `face`, the rack face's bounding box of the frame, whose

@@ -590,7 +590,7 @@ pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
     let mut out = vec![0u8; raw.len() / 3];
     // Bands of 64 K pixels over rayon's pool (a 16 MP photo is 250 bands).
     const BAND: usize = 1 << 16;
-    out.par_chunks_mut(BAND).zip(raw.par_chunks(3 * BAND)).for_each(|(o, i)| gray_band(i, o));
+    out.par_chunks_mut(BAND).zip(raw.par_chunks(3 * BAND)).for_each(|(o, i)| to_gray_into(i, o));
     GrayImage::from_raw(w, h, out).unwrap_or_else(|| GrayImage::new(w, h))
 }
 
@@ -598,12 +598,7 @@ pub fn to_gray(rgb: &image::RgbImage) -> GrayImage {
 /// (one byte per pixel, `rgb.len() / 3` of them): for callers that convert part
 /// of a frame (a row's span) without copying it out first.
 pub fn to_gray_into(rgb: &[u8], out: &mut [u8]) {
-    gray_band(rgb, out);
-}
-
-/// [`to_gray`] of the interleaved RGB pixels `raw` into `out`.
-fn gray_band(raw: &[u8], out: &mut [u8]) {
-    for_each_rgb(raw, out, |o, r, g, b| *o = gray_px(r, g, b));
+    for_each_rgb(rgb, out, |o, r, g, b| *o = gray_px(r, g, b));
 }
 
 /// `f(&mut out[x], r, g, b)` for each pixel `x` of the interleaved RGB row
