@@ -19,7 +19,7 @@
 use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
-use crate::observe::aruco::{for_each_rgb, refine::refine_corners, to_gray, Detector, DetectorParams};
+use crate::observe::aruco::{refine::refine_corners, to_gray, to_gray_into, Detector, DetectorParams};
 
 /// Frames whose larger side is below this are searched at full resolution.
 pub const REDUCED_SIDE_PX: u32 = 1000;
@@ -44,26 +44,31 @@ pub fn reduced_gray(frame: &RgbImage, f: u32) -> GrayImage {
         return GrayImage::new(rw, rh);
     }
     out.par_chunks_mut(rw as usize).enumerate().for_each(|(ry, row)| {
-        // Per full-resolution column: 299 R + 587 G + 114 B summed over the block's
-        // rows (exact integers; at most 8 · 255 000 per column), then over the
-        // block's columns. Integer sums in any order are the same sums.
-        let cols = rw as usize * f as usize;
-        let mut colsum = vec![0u32; cols];
+        // Per full-resolution column and channel: the bytes summed over the
+        // block's rows (plain widening adds over the interleaved row, which
+        // vectorise; at most f · 255, below 2³² for any frame that fits in
+        // memory: f ≤ height and f ≤ width), then per block
+        // 299 ΣR + 587 ΣG + 114 ΣB — the same integer as summing each pixel's
+        // 299 R + 587 G + 114 B, since integer sums in any order are the same sums.
+        let bytes = rw as usize * f as usize * 3;
+        let mut colsum = vec![0u32; bytes];
         for y in ry * f as usize..(ry + 1) * f as usize {
-            weighted_row_add(&raw[y * stride..y * stride + cols * 3], &mut colsum);
+            for (a, &v) in colsum.iter_mut().zip(&raw[y * stride..y * stride + bytes]) {
+                *a = a.wrapping_add(u32::from(v));
+            }
         }
-        for (o, block) in row.iter_mut().zip(colsum.chunks_exact(f as usize)) {
-            let a: u64 = block.iter().map(|&v| u64::from(v)).sum();
+        for (o, block) in row.iter_mut().zip(colsum.chunks_exact(3 * f as usize)) {
+            let [mut r, mut g, mut b] = [0u64; 3];
+            for px in block.chunks_exact(3) {
+                r += u64::from(px[0]);
+                g += u64::from(px[1]);
+                b += u64::from(px[2]);
+            }
+            let a = 299 * r + 587 * g + 114 * b;
             *o = ((a + n * 500) / (n * 1000)).min(255) as u8;
         }
     });
     GrayImage::from_raw(rw, rh, out).unwrap_or_else(|| GrayImage::new(rw, rh))
-}
-
-/// `acc[x] += 299 r + 587 g + 114 b` for each pixel `x` of the interleaved RGB
-/// row `rgb` (vectorised by `aruco::for_each_rgb`).
-fn weighted_row_add(rgb: &[u8], acc: &mut [u32]) {
-    for_each_rgb(rgb, acc, |a, r, g, b| *a += 299 * u32::from(r) + 587 * u32::from(g) + 114 * u32::from(b));
 }
 
 /// The corners (clockwise from the marker's top-left, full-resolution pixels) of
@@ -107,7 +112,15 @@ fn find_reduced(frame: &RgbImage, marker_id: usize, f: u32, params: &DetectorPar
     if x1 <= x0 + 1 || y1 <= y0 + 1 {
         return None;
     }
-    let crop = to_gray(&image::imageops::crop_imm(frame, x0, y0, x1 - x0, y1 - y0).to_image());
+    // The crop's grey straight from the frame's rows (the values `to_gray` of a
+    // copied crop gives: the conversion is per pixel).
+    let (cw, stride) = ((x1 - x0) as usize, w as usize * 3);
+    let mut grey = vec![0u8; cw * (y1 - y0) as usize];
+    for (row, y) in grey.chunks_exact_mut(cw).zip(y0 as usize..) {
+        let at = y * stride + x0 as usize * 3;
+        to_gray_into(&frame.as_raw()[at..at + cw * 3], row);
+    }
+    let crop = GrayImage::from_raw(x1 - x0, y1 - y0, grey)?;
     let (ox, oy) = (f64::from(x0), f64::from(y0));
     let local = coarse.map(|p| [p[0] - ox, p[1] - oy]);
     let refined = refine_corners(&crop, &local, cells)?;
