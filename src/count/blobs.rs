@@ -27,13 +27,14 @@
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contrast::{threshold, ThresholdType};
-use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut, draw_polygon_mut, Canvas};
+use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::point::Point;
 use imageproc::rect::Rect;
 use rayon::prelude::*;
 
-use super::filters::{self, Region};
+use super::filters::{self, Region, WindowMask};
 use super::{compartment_quad, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
+use crate::observe::aruco::for_each_rgb;
 
 /// What the blob counter found.
 pub struct BlobResult {
@@ -68,39 +69,6 @@ impl Window {
     }
     fn height(&self) -> u32 {
         self.y1 - self.y0
-    }
-}
-
-/// A mask image covering `win` of a `full`-sized frame that imageproc draws on in
-/// frame coordinates: the fill computes the same spans as on a whole-frame mask,
-/// and only the pixels inside the window are kept.
-struct WindowCanvas {
-    full: (u32, u32),
-    win: Window,
-    img: GrayImage,
-}
-
-impl Canvas for WindowCanvas {
-    type Pixel = Luma<u8>;
-
-    fn dimensions(&self) -> (u32, u32) {
-        self.full
-    }
-
-    fn get_pixel(&self, x: u32, y: u32) -> Luma<u8> {
-        let w = &self.win;
-        if x >= w.x0 && x < w.x1 && y >= w.y0 && y < w.y1 {
-            *self.img.get_pixel(x - w.x0, y - w.y0)
-        } else {
-            Luma([0])
-        }
-    }
-
-    fn draw_pixel(&mut self, x: u32, y: u32, color: Luma<u8>) {
-        let w = self.win;
-        if x >= w.x0 && x < w.x1 && y >= w.y0 && y < w.y1 {
-            self.img.put_pixel(x - w.x0, y - w.y0, color);
-        }
     }
 }
 
@@ -150,7 +118,7 @@ impl Steps<'_> {
     fn run(&self, win: Window, only: Option<usize>, keep: bool) -> Option<(Vec<Region>, Option<Images>)> {
         let (w, h) = (win.width(), win.height());
         let full = self.frame.dimensions();
-        let mut canvas = WindowCanvas { full, win, img: GrayImage::new(w, h) };
+        let mut canvas = WindowMask { full, x0: win.x0, y0: win.y0, img: GrayImage::new(w, h) };
         for (i, q) in self.quads.iter().enumerate() {
             let Some(pts) = q else { continue };
             // The fill stays inside the polygon's bounding box: skip those that miss the window.
@@ -160,7 +128,7 @@ impl Steps<'_> {
                 continue;
             }
             let id = if only.is_some() { (i + 1).min(255) as u8 } else { 255 };
-            draw_polygon_mut(&mut canvas, pts, Luma([id]));
+            filters::fill_polygon(&mut canvas, pts, id);
         }
         let mask = canvas.img;
         let own = only.map(|i| (i + 1).min(255) as u8);
@@ -192,10 +160,8 @@ impl Steps<'_> {
                 // The chroma inside the mask (0 outside), branch-free; then the
                 // paint test only where the chroma passes (e) — at or below the
                 // threshold a pixel is 0 in (e) whatever the paint test says.
-                for ((c, px), &m) in chroma.iter_mut().zip(src.chunks_exact(3)).zip(mrow) {
-                    let (r, g, b) = (px[0], px[1], px[2]);
-                    *c = if m != 0 { r.max(g).max(b) - r.min(g).min(b) } else { 0 };
-                }
+                chroma.copy_from_slice(mrow);
+                for_each_rgb(src, &mut chroma, |c, r, g, b| *c = if *c != 0 { r.max(g).max(b) - r.min(g).min(b) } else { 0 });
                 for ((tv, &c), px) in trow.iter_mut().zip(&chroma).zip(src.chunks_exact(3)) {
                     if c > t && !paint_at([px[0], px[1], px[2]]) {
                         *tv = 255;

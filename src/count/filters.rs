@@ -1,4 +1,5 @@
-//! Steps (f)–(h) of the blob counter, the same results as imageproc 0.27's
+//! Steps (b) and (f)–(h) of the blob counter, the same results as imageproc
+//! 0.27's `drawing::draw_polygon_mut` (on a window of the frame),
 //! `filter::gaussian_blur_f32`, `morphology::close(_, Norm::LInf, k)` and
 //! `region_labelling::connected_components(_, Four, _)` give, bit for bit
 //! (parity tests below on random images, odd sizes and the edge cases), written
@@ -6,6 +7,10 @@
 //! per-pixel accessors, closes with two full two-pass distance transforms and
 //! labels pixel by pixel; these took about half of the blob counter's time.
 //!
+//! - Polygon: imageproc's scanline fill (each row's edge crossings, rounded as
+//!   it rounds them, sorted, filled pairwise) written as row-slice fills of the
+//!   rows and columns inside the window only; the outline is then drawn by
+//!   imageproc's own `draw_line_segment_mut`, as its `draw_polygon_mut` does.
 //! - Blur: imageproc's kernel (radius ⌈2σ⌉, the Gaussian density normalised in
 //!   f32), a horizontal then a vertical pass with edge pixels repeated, each pass
 //!   summing the taps in kernel order from 0.0 in f32 and truncating to u8 —
@@ -22,7 +27,106 @@
 //!
 //! Must not: depend on anything but the image (no counter settings, no geometry).
 
-use image::GrayImage;
+use image::{GrayImage, Luma};
+use imageproc::drawing::{draw_line_segment_mut, Canvas};
+use imageproc::point::Point;
+
+/// A mask image holding the window `[x0, x1) × [y0, y1)` of a `full`-sized
+/// frame, drawn on in frame coordinates: pixels outside the window are dropped.
+pub struct WindowMask {
+    pub full: (u32, u32),
+    pub x0: u32,
+    pub y0: u32,
+    pub img: GrayImage,
+}
+
+impl WindowMask {
+    fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x0 && y >= self.y0 && x - self.x0 < self.img.width() && y - self.y0 < self.img.height()
+    }
+}
+
+impl Canvas for WindowMask {
+    type Pixel = Luma<u8>;
+
+    fn dimensions(&self) -> (u32, u32) {
+        self.full
+    }
+
+    fn get_pixel(&self, x: u32, y: u32) -> Luma<u8> {
+        if self.contains(x, y) {
+            *self.img.get_pixel(x - self.x0, y - self.y0)
+        } else {
+            Luma([0])
+        }
+    }
+
+    fn draw_pixel(&mut self, x: u32, y: u32, color: Luma<u8>) {
+        if self.contains(x, y) {
+            self.img.put_pixel(x - self.x0, y - self.y0, color);
+        }
+    }
+}
+
+/// `imageproc::drawing::draw_polygon_mut(mask, poly, Luma([value]))`, bit for
+/// bit, filling only the part inside the window.
+pub fn fill_polygon(mask: &mut WindowMask, poly: &[Point<i32>], value: u8) {
+    if poly.is_empty() {
+        return;
+    }
+    let (width, height) = (mask.full.0 as i32, mask.full.1 as i32);
+    let clamp_y = |y: i32| y.min(height - 1).max(0);
+    let y_min = clamp_y(poly.iter().map(|p| p.y).min().unwrap_or(0));
+    let y_max = clamp_y(poly.iter().map(|p| p.y).max().unwrap_or(0));
+    let mut closed = poly.to_vec();
+    if poly[0] != poly[poly.len() - 1] {
+        closed.push(poly[0]);
+    }
+    let (wx0, wy0) = (mask.x0 as i64, mask.y0 as i64);
+    let (ww, wh) = (i64::from(mask.img.width()), i64::from(mask.img.height()));
+    let mut crossings: Vec<i32> = Vec::new();
+    // Only the rows inside the window: the others draw nothing that is kept.
+    let (lo, hi) = (i64::from(y_min).max(wy0), i64::from(y_max).min(wy0 + wh - 1));
+    for y in lo..=hi {
+        let y = y as i32;
+        crossings.clear();
+        for e in closed.windows(2) {
+            let (p0, p1) = (e[0], e[1]);
+            if !(p0.y <= y && p1.y >= y || p1.y <= y && p0.y >= y) {
+                continue;
+            }
+            if p0.y == p1.y {
+                crossings.extend([p0.x, p1.x]);
+            } else if p0.y == y || p1.y == y {
+                if p1.y > y {
+                    crossings.push(p0.x);
+                }
+                if p0.y > y {
+                    crossings.push(p1.x);
+                }
+            } else {
+                let fraction = (y - p0.y) as f32 / (p1.y - p0.y) as f32;
+                crossings.push((p0.x as f32 + fraction * (p1.x - p0.x) as f32).round() as i32);
+            }
+        }
+        crossings.sort_unstable();
+        let row = (i64::from(y) - wy0) as usize * ww as usize;
+        for pair in crossings.chunks_exact(2) {
+            let (from, to) = (pair[0].min(width), pair[1].min(width - 1));
+            if from >= width || to < 0 {
+                continue;
+            }
+            // [from, to] on the canvas, then clipped to the window's columns.
+            let (from, to) = (i64::from(from.max(0)).max(wx0), i64::from(to.max(0)).min(wx0 + ww - 1));
+            if from <= to {
+                mask.img.as_mut()[row + (from - wx0) as usize..=row + (to - wx0) as usize].fill(value);
+            }
+        }
+    }
+    for e in closed.windows(2) {
+        draw_line_segment_mut(mask, (e[0].x as f32, e[0].y as f32), (e[1].x as f32, e[1].y as f32), Luma([value]));
+    }
+}
 
 /// imageproc's `gaussian_pdf`, the same expression.
 fn gaussian_pdf(x: f32, sigma: f32) -> f32 {
@@ -52,13 +156,21 @@ fn clamp_u8(x: f32) -> u8 {
     x as u8
 }
 
-/// `acc[x] = Σ_i kernel[i] · src[x + i]` in tap order, then truncated into `out`.
-fn correlate_row(src_f: &[f32], kernel: &[f32], acc: &mut [f32], out: &mut [u8]) {
-    let w = out.len();
+/// Pixels per chunk of a blur pass: a chunk whose inputs are all one value
+/// takes that value's precomputed result.
+const CHUNK: usize = 32;
+
+/// `out[x] = Σ_i kernel[i] · f32(tap(i)[x])` in tap order from 0.0, truncated:
+/// `tap(i)` is the input row (or, for the horizontal pass, the row shifted) the
+/// i-th tap reads, each at least `out.len()` long.
+#[inline(always)]
+fn correlate<'a>(kernel: &[f32], tap: impl Fn(usize) -> &'a [u8], acc: &mut [f32], out: &mut [u8]) {
+    let n = out.len();
+    let acc = &mut acc[..n];
     acc.fill(0.0);
     for (i, &k) in kernel.iter().enumerate() {
-        for (a, &p) in acc.iter_mut().zip(&src_f[i..i + w]) {
-            *a += p * k;
+        for (a, &p) in acc.iter_mut().zip(&tap(i)[..n]) {
+            *a += f32::from(p) * k;
         }
     }
     for (o, &a) in out.iter_mut().zip(acc.iter()) {
@@ -66,7 +178,19 @@ fn correlate_row(src_f: &[f32], kernel: &[f32], acc: &mut [f32], out: &mut [u8])
     }
 }
 
+/// Whether every byte of `s` equals `v` (branch-free, so it vectorises).
+#[inline(always)]
+fn all_eq(s: &[u8], v: u8) -> bool {
+    s.iter().fold(0u8, |acc, &p| acc | (p ^ v)) == 0
+}
+
 /// `imageproc::filter::gaussian_blur_f32(img, sigma)`, bit for bit (σ > 0).
+///
+/// Each pass works in chunks of [`CHUNK`] output pixels. A chunk whose taps all
+/// read one value v (a flat stretch of a row, or the same flat stretch down the
+/// rows) gets `flat[v]`: the kernel's sum over v computed once, with the same
+/// additions in the same order, so the same float as the full sum there. The
+/// counter's thresholded image is flat almost everywhere.
 pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
     assert!(sigma > 0.0, "sigma must be > 0.0");
     let (w, h) = (img.width() as usize, img.height() as usize);
@@ -75,32 +199,39 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
     }
     let kernel = gaussian_kernel(sigma);
     let r = kernel.len() / 2;
+    let flat: Vec<u8> = (0..=255u8).map(|v| clamp_u8(kernel.iter().fold(0.0f32, |a, &k| a + f32::from(v) * k))).collect();
     let src = img.as_raw();
-    let mut acc = vec![0.0f32; w];
-    // Horizontal: each row with its end pixels repeated r times, as f32.
+    let mut acc = vec![0.0f32; CHUNK];
+    // Horizontal: each row with its end pixels repeated r times.
     let mut mid = vec![0u8; w * h];
-    let mut padded = vec![0.0f32; w + 2 * r];
+    let mut padded = vec![0u8; w + 2 * r];
     for (row, out) in src.chunks_exact(w).zip(mid.chunks_exact_mut(w)) {
-        padded[..r].fill(f32::from(row[0]));
-        padded[r + w..].fill(f32::from(row[w - 1]));
-        for (p, &v) in padded[r..r + w].iter_mut().zip(row) {
-            *p = f32::from(v);
-        }
-        correlate_row(&padded, &kernel, &mut acc, out);
-    }
-    // Vertical: the horizontal result as f32 rows, rows beyond the ends repeated.
-    let mid_f: Vec<f32> = mid.iter().map(|&v| f32::from(v)).collect();
-    let mut out = vec![0u8; w * h];
-    for (y, orow) in out.chunks_exact_mut(w).enumerate() {
-        acc.fill(0.0);
-        for (i, &k) in kernel.iter().enumerate() {
-            let sy = (y + i).saturating_sub(r).min(h - 1);
-            for (a, &p) in acc.iter_mut().zip(&mid_f[sy * w..(sy + 1) * w]) {
-                *a += p * k;
+        padded[..r].fill(row[0]);
+        padded[r + w..].fill(row[w - 1]);
+        padded[r..r + w].copy_from_slice(row);
+        for (c, o) in out.chunks_mut(CHUNK).enumerate() {
+            let x0 = c * CHUNK;
+            let taps = &padded[x0..x0 + o.len() + 2 * r];
+            if all_eq(taps, taps[0]) {
+                o.fill(flat[usize::from(taps[0])]);
+            } else {
+                correlate(&kernel, |i| &taps[i..], &mut acc, o);
             }
         }
-        for (o, &a) in orow.iter_mut().zip(acc.iter()) {
-            *o = clamp_u8(a);
+    }
+    // Vertical: the horizontal result, rows beyond the ends repeated.
+    let mut out = vec![0u8; w * h];
+    for (y, orow) in out.chunks_exact_mut(w).enumerate() {
+        let row_of = |i: usize| (y + i).saturating_sub(r).min(h - 1);
+        for (c, o) in orow.chunks_mut(CHUNK).enumerate() {
+            let (x0, n) = (c * CHUNK, o.len());
+            let tap = |i: usize| &mid[row_of(i) * w + x0..row_of(i) * w + x0 + n];
+            let v = tap(0)[0];
+            if (0..kernel.len()).all(|i| all_eq(tap(i), v)) {
+                o.fill(flat[usize::from(v)]);
+            } else {
+                correlate(&kernel, tap, &mut acc, o);
+            }
         }
     }
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
@@ -324,6 +455,44 @@ mod tests {
     }
 
     #[test]
+    fn the_polygon_fill_is_imageprocs_bit_for_bit_in_any_window() {
+        let mut rng = SeedTree::new(5).stream("count/filters/test");
+        let (fw, fh) = (90u32, 70u32);
+        let coord = |rng: &mut ChaCha8Rng, n: u32| below(rng, u64::from(n) + 40) as i32 - 20;
+        for case in 0..300 {
+            // Convex quads as the counter draws (a rectangle under a homography:
+            // here jittered corners), some partly off the frame; every 5th a
+            // random quad (possibly self-crossing); a triangle and a degenerate one.
+            let poly: Vec<Point<i32>> = match case % 5 {
+                4 => (0..4).map(|_| Point::new(coord(&mut rng, fw), coord(&mut rng, fh))).collect(),
+                3 if case % 2 == 1 => vec![Point::new(coord(&mut rng, fw), 5), Point::new(coord(&mut rng, fw), 5), Point::new(coord(&mut rng, fw), 40)],
+                _ => {
+                    let (x0, y0) = (coord(&mut rng, fw), coord(&mut rng, fh));
+                    let (dx, dy) = (1 + below(&mut rng, 60) as i32, 1 + below(&mut rng, 50) as i32);
+                    let j = |rng: &mut ChaCha8Rng| below(rng, 7) as i32 - 3;
+                    vec![
+                        Point::new(x0 + j(&mut rng), y0 + j(&mut rng)),
+                        Point::new(x0 + dx + j(&mut rng), y0 + j(&mut rng)),
+                        Point::new(x0 + dx + j(&mut rng), y0 + dy + j(&mut rng)),
+                        Point::new(x0 + j(&mut rng), y0 + dy + j(&mut rng)),
+                    ]
+                }
+            };
+            let (x0, y0) = (below(&mut rng, u64::from(fw)) as u32, below(&mut rng, u64::from(fh)) as u32);
+            let (w, h) = (1 + below(&mut rng, u64::from(fw - x0)) as u32, 1 + below(&mut rng, u64::from(fh - y0)) as u32);
+            let mut ours = WindowMask { full: (fw, fh), x0, y0, img: GrayImage::from_pixel(w, h, Luma([3])) };
+            let mut theirs = WindowMask { full: (fw, fh), x0, y0, img: GrayImage::from_pixel(w, h, Luma([3])) };
+            fill_polygon(&mut ours, &poly, 200);
+            imageproc::drawing::draw_polygon_mut(&mut theirs, &poly, Luma([200]));
+            assert_eq!(ours.img, theirs.img, "case {case}: {poly:?} in window ({x0}, {y0}) {w}×{h}");
+            // The whole frame as the window.
+            let mut whole = WindowMask { full: (fw, fh), x0: 0, y0: 0, img: GrayImage::new(fw, fh) };
+            fill_polygon(&mut whole, &poly, 9);
+            assert_eq!(whole.img, imageproc::drawing::draw_polygon(&GrayImage::new(fw, fh), &poly, Luma([9])), "case {case}: {poly:?}");
+        }
+    }
+
+    #[test]
     fn the_blur_is_imageprocs_bit_for_bit() {
         let mut rng = SeedTree::new(7).stream("count/filters/test");
         for &(w, h) in &SIZES {
@@ -335,10 +504,24 @@ mod tests {
                 }
             }
         }
-        // Blob-like input at the counter's σ.
-        for _ in 0..20 {
-            let img = rectangles(&mut rng, 120, 90);
-            assert_eq!(gaussian_blur(&img, 2.0), imageproc::filter::gaussian_blur_f32(&img, 2.0));
+        // Blob-like input (flat stretches: the precomputed flat values, and chunks
+        // that straddle an edge or the end of a row), at the counter's σ and others.
+        for (w, h) in [(120, 90), (31, 40), (33, 17), (65, 70), (200, 9)] {
+            for sigma in [1.5f32, 2.0, 0.4, 6.0] {
+                for _ in 0..4 {
+                    let img = rectangles(&mut rng, w, h);
+                    assert_eq!(gaussian_blur(&img, sigma), imageproc::filter::gaussian_blur_f32(&img, sigma), "rectangles {w}×{h} σ={sigma}");
+                    // Flat patches of every grey level, not only 0 and 255.
+                    let level = below(&mut rng, 256) as u8;
+                    let grey = GrayImage::from_fn(w, h, |x, y| image::Luma([if img.get_pixel(x, y)[0] != 0 { level } else { (x / 40 * 97) as u8 }]));
+                    assert_eq!(gaussian_blur(&grey, sigma), imageproc::filter::gaussian_blur_f32(&grey, sigma), "grey rectangles {w}×{h} σ={sigma}");
+                }
+            }
+        }
+        // Uniform images of each value take only the flat path.
+        for v in [0u8, 1, 127, 128, 200, 254, 255] {
+            let img = GrayImage::from_pixel(70, 45, image::Luma([v]));
+            assert_eq!(gaussian_blur(&img, 1.5), imageproc::filter::gaussian_blur_f32(&img, 1.5), "flat {v}");
         }
     }
 
