@@ -25,7 +25,7 @@ use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
 use super::{Homography, LabelRead, RackGeometry};
-use crate::observe::aruco::to_gray_into;
+use crate::observe::aruco::{gray_px, to_gray_into};
 use crate::observe::barcode::{read_codes, Code, LABEL_FORMAT};
 
 /// Side of the contrast blocks (px).
@@ -54,33 +54,44 @@ pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec
     read_face(&face, (x0, y0), geom, h)
 }
 
-/// [`read_labels`] on the colour frame: only the rack face is converted to grey
-/// (with `aruco::to_gray`'s values, as a whole-frame conversion gives), row by
-/// row straight from the frame, each band's block contrast taken while its rows
-/// are fresh — one pass over the face's pixels, in bands over rayon's pool.
+/// [`read_labels`] on the colour frame, with `aruco::to_gray`'s grey values (as
+/// a whole-frame conversion gives) but no grey face made: the block contrast is
+/// taken from the frame's rows ([`block_row_hot_rgb`], rows of blocks over
+/// rayon's pool), and each window handed to rxing is converted from the frame
+/// when it is decoded.
 pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
     let Some((x0, y0, x1, y1)) = face_box(frame.width(), frame.height(), geom, h) else { return Vec::new() };
     let (fw, fh) = ((x1 - x0) as usize, (y1 - y0) as usize);
+    let grey_rows = |x: usize, y: usize, w: usize, rows: usize| -> Vec<u8> {
+        let (stride, raw) = (frame.width() as usize * 3, frame.as_raw());
+        let mut out = vec![0u8; w * rows];
+        for (r, o) in out.chunks_exact_mut(w.max(1)).enumerate() {
+            let at = (y0 as usize + y + r) * stride + (x0 as usize + x) * 3;
+            to_gray_into(&raw[at..at + w * 3], o);
+        }
+        out
+    };
     let (stride, raw) = (frame.width() as usize * 3, frame.as_raw());
-    let bw = fw.div_ceil(BLOCK_PX as usize);
-    // Bands of 16 block rows.
-    let band_rows = 16 * BLOCK_PX as usize;
-    let mut grey = vec![0u8; fw * fh];
-    let hot: Vec<bool> = grey
-        .par_chunks_mut(band_rows * fw)
-        .enumerate()
-        .flat_map_iter(|(i, band)| {
-            for (r, out) in band.chunks_exact_mut(fw).enumerate() {
-                let y = y0 as usize + i * band_rows + r;
-                let at = y * stride + x0 as usize * 3;
-                to_gray_into(&raw[at..at + fw * 3], out);
-            }
-            band.chunks(BLOCK_PX as usize * fw).flat_map(|rows| block_row_hot(rows, fw)).collect::<Vec<_>>()
+    let bp = BLOCK_PX as usize;
+    let hot: Vec<bool> = (0..fh.div_ceil(bp))
+        .into_par_iter()
+        .with_min_len(16)
+        .flat_map_iter(|i| {
+            let rows: Vec<&[u8]> = (i * bp..((i + 1) * bp).min(fh))
+                .map(|y| {
+                    let at = (y0 as usize + y) * stride + x0 as usize * 3;
+                    &raw[at..at + fw * 3]
+                })
+                .collect();
+            block_row_hot_rgb(&rows, fw)
         })
         .collect();
-    let Some(face) = GrayImage::from_raw(fw as u32, fh as u32, grey) else { return Vec::new() };
-    let groups = group_blocks(&hot, bw, face.dimensions());
-    read_groups(&face, &groups, (x0, y0), geom, h, &WIDENINGS)
+    let groups = group_blocks(&hot, fw.div_ceil(BLOCK_PX as usize), (fw as u32, fh as u32));
+    let grey_of = |r: [u32; 4]| {
+        let (w, rows) = ((r[2] - r[0]) as usize, (r[3] - r[1]) as usize);
+        GrayImage::from_raw(w as u32, rows as u32, grey_rows(r[0] as usize, r[1] as usize, w, rows)).expect("w × rows pixels")
+    };
+    read_groups(&grey_of, (fw as u32, fh as u32), &groups, (x0, y0), geom, h, &WIDENINGS)
 }
 
 /// The candidate windows in `face` (its own pixels): (x0, y0, x1, y1).
@@ -107,6 +118,50 @@ fn block_row_hot(rows: &[u8], w: usize) -> Vec<bool> {
         .map(|(l, u)| {
             let (l, u) = (l.iter().copied().min().unwrap_or(255), u.iter().copied().max().unwrap_or(0));
             u.saturating_sub(l) >= BLOCK_CONTRAST
+        })
+        .collect()
+}
+
+/// [`block_row_hot`] of the grey of `rows` (up to [`BLOCK_PX`] rows of `w`
+/// interleaved RGB pixels), without converting every pixel: grey is
+/// non-decreasing in each channel (`aruco::gray_px`), so a block's grey range is
+/// at most grey(its channels' maxima) − grey(their minima). Only the blocks where
+/// that bound reaches [`BLOCK_CONTRAST`] (edges of ink, paper, strong shading;
+/// not flat or merely noisy surfaces) have their pixels' greys taken.
+fn block_row_hot_rgb(rows: &[&[u8]], w: usize) -> Vec<bool> {
+    let n = 3 * w;
+    // Column minima and maxima of each byte (channel) over the rows: element-wise
+    // on the interleaved bytes, which vectorises.
+    let (mut lo, mut hi) = (rows[0][..n].to_vec(), rows[0][..n].to_vec());
+    for row in &rows[1..] {
+        for ((l, u), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(&row[..n]) {
+            *l = (*l).min(v);
+            *u = (*u).max(v);
+        }
+    }
+    let bp = BLOCK_PX as usize;
+    lo.chunks(3 * bp)
+        .zip(hi.chunks(3 * bp))
+        .enumerate()
+        .map(|(b, (l, u))| {
+            let (mut mn, mut mx) = ([255u8; 3], [0u8; 3]);
+            for (pl, pu) in l.chunks_exact(3).zip(u.chunks_exact(3)) {
+                for c in 0..3 {
+                    mn[c] = mn[c].min(pl[c]);
+                    mx[c] = mx[c].max(pu[c]);
+                }
+            }
+            if gray_px(mx[0], mx[1], mx[2]).saturating_sub(gray_px(mn[0], mn[1], mn[2])) < BLOCK_CONTRAST {
+                return false;
+            }
+            let (mut gl, mut gh) = (255u8, 0u8);
+            for row in rows {
+                for p in row[3 * b * bp..(3 * (b + 1) * bp).min(n)].chunks_exact(3) {
+                    let g = gray_px(p[0], p[1], p[2]);
+                    (gl, gh) = (gl.min(g), gh.max(g));
+                }
+            }
+            gh.saturating_sub(gl) >= BLOCK_CONTRAST
         })
         .collect()
 }
@@ -209,11 +264,21 @@ fn read_face(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homo
 pub const WIDENINGS: [f64; 4] = [1.5, 1.0, 2.0, 3.0];
 
 fn read_face_with(face: &GrayImage, origin: (u32, u32), geom: &RackGeometry, h: &Homography, factors: &[f64]) -> Vec<LabelRead> {
-    read_groups(face, &candidate_groups(face), origin, geom, h, factors)
+    let crop = |r: [u32; 4]| image::imageops::crop_imm(face, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
+    read_groups(&crop, face.dimensions(), &candidate_groups(face), origin, geom, h, factors)
 }
 
-/// [`read_face_with`] given the face's candidate groups.
-fn read_groups(face: &GrayImage, groups: &[[u32; 4]], origin: (u32, u32), geom: &RackGeometry, h: &Homography, factors: &[f64]) -> Vec<LabelRead> {
+/// [`read_face_with`] given the face's size and candidate groups, and where each
+/// window's grey comes from: `grey_of([x0, y0, x1, y1])`, in face pixels.
+fn read_groups(
+    grey_of: &(dyn Fn([u32; 4]) -> GrayImage + Sync),
+    size: (u32, u32),
+    groups: &[[u32; 4]],
+    origin: (u32, u32),
+    geom: &RackGeometry,
+    h: &Homography,
+    factors: &[f64],
+) -> Vec<LabelRead> {
     let (ox, oy) = (f64::from(origin.0), f64::from(origin.1));
     // A label's height in pixels where the group is (the homography's local scale).
     let label_h = geom.label_size_m[1];
@@ -224,7 +289,7 @@ fn read_groups(face: &GrayImage, groups: &[[u32; 4]], origin: (u32, u32), geom: 
             (factor * s * label_h).ceil().clamp(8.0, 256.0) as u32
         };
         // Only windows holding no label read so far.
-        let todo: Vec<[u32; 4]> = windows(groups, face.dimensions(), &margin)
+        let todo: Vec<[u32; 4]> = windows(groups, size, &margin)
             .into_iter()
             .filter(|r| {
                 !found.iter().any(|c| {
@@ -236,7 +301,7 @@ fn read_groups(face: &GrayImage, groups: &[[u32; 4]], origin: (u32, u32), geom: 
         let more: Vec<Code> = todo
             .par_iter()
             .flat_map_iter(|r| {
-                let crop = image::imageops::crop_imm(face, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
+                let crop = grey_of(*r);
                 let (dx, dy) = (f64::from(r[0]) + ox, f64::from(r[1]) + oy);
                 read_codes(&crop, Some(&[LABEL_FORMAT])).into_iter().map(move |mut c| {
                     for p in &mut c.corners {
@@ -304,6 +369,47 @@ mod tests {
         assert_eq!(windows(&groups, (400, 300), &|_, _| 8), vec![[286, 0, 334, 44], [92, 92, 148, 148]]);
         // A flat image has none.
         assert!(candidate_windows(&GrayImage::from_pixel(64, 64, image::Luma([90])), &|_, _| 10).is_empty());
+    }
+
+    #[test]
+    fn block_contrast_from_colour_rows_is_the_grey_blocks_contrast() {
+        // Flat stretches, noise, spikes and a ramp, at odd sizes (partial blocks).
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state >> 24
+        };
+        let (mut yes, mut no) = (0, 0);
+        for (w, h) in [(203u32, 61u32), (5, 3), (64, 4), (1, 9)] {
+            let img = RgbImage::from_fn(w, h, |x, y| {
+                let v = next();
+                let base = if x < w / 3 {
+                    [90, 140, 40]
+                } else if x < 2 * w / 3 {
+                    [(x * 3) as u8, (y * 5) as u8, 200]
+                } else {
+                    [30, 30, 30]
+                };
+                match v % 11 {
+                    0 => image::Rgb([(v >> 8) as u8, (v >> 16) as u8, (v >> 24) as u8]),
+                    1..=4 => image::Rgb(base.map(|c: u8| c.saturating_add((v >> 8) as u8 % 7))),
+                    _ => image::Rgb(base),
+                }
+            });
+            let grey = crate::observe::aruco::to_gray(&img);
+            let (wu, bp) = (w as usize, BLOCK_PX as usize);
+            for by in 0..(h as usize).div_ceil(bp) {
+                let rows: Vec<&[u8]> = (by * bp..((by + 1) * bp).min(h as usize)).map(|y| &img.as_raw()[y * wu * 3..(y + 1) * wu * 3]).collect();
+                let want = block_row_hot(&grey.as_raw()[by * bp * wu..((by + 1) * bp).min(h as usize) * wu], wu);
+                let got = block_row_hot_rgb(&rows, wu);
+                assert_eq!(got, want, "{w}×{h} block row {by}");
+                yes += got.iter().filter(|&&b| b).count();
+                no += got.iter().filter(|&&b| !b).count();
+            }
+        }
+        assert!(yes > 20 && no > 20, "both outcomes: {yes} hot, {no} not");
     }
 
     #[test]

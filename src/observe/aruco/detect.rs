@@ -623,9 +623,11 @@ pub fn for_each_rgb<T>(rgb: &[u8], out: &mut [T], f: impl Fn(&mut T, u8, u8, u8)
     }
 }
 
-/// One pixel of [`to_gray`].
+/// One pixel of [`to_gray`]. Non-decreasing in each channel (each f32
+/// product, sum and the rounding are monotone; a test checks every colour), which
+/// `count::labels` relies on to bound a block's grey range by its channels' ranges.
 #[inline(always)]
-fn gray_px(r: u8, g: u8, b: u8) -> u8 {
+pub fn gray_px(r: u8, g: u8, b: u8) -> u8 {
     let v = 0.299f32 * r as f32 + 0.587f32 * g as f32 + 0.114f32 * b as f32;
     // v is in [0, 256): truncation is the floor, v − floor(v) is exact
     // (Sterbenz), and rounding half away from zero adds one from 0.5 up.
@@ -909,6 +911,19 @@ mod tests {
             }
         }
         assert_eq!(differ, 0);
+        // Non-decreasing in each channel, on every colour.
+        let mut falls = 0u32;
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b in 0..=255u8 {
+                    let v = gray_px(r, g, b);
+                    falls += u32::from(r < 255 && gray_px(r + 1, g, b) < v)
+                        + u32::from(g < 255 && gray_px(r, g + 1, b) < v)
+                        + u32::from(b < 255 && gray_px(r, g, b + 1) < v);
+                }
+            }
+        }
+        assert_eq!(falls, 0);
         // Sizes around the 16-pixel blocks and past one 64 K band, so the remainders are checked too.
         for (w, h) in [(3, 2), (16, 1), (17, 3), (33, 5), (300, 250)] {
             let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 90 + y) as u8, (y * 200 + x * 7) as u8, (37 * x) as u8]));
