@@ -37,6 +37,20 @@ fn sample(img: &GrayImage, x: f64, y: f64) -> f64 {
     top * (1.0 - fy) + bot * fy
 }
 
+/// [`sample`] at a point with 0 ≤ x < w − 1 and 0 ≤ y < h − 1 (the caller
+/// checks), where its clamps change nothing: the same value.
+#[inline(always)]
+fn sample_inside(img: &GrayImage, x: f64, y: f64) -> f64 {
+    let w = img.width() as usize;
+    let (x0, y0) = (x as usize, y as usize);
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let raw = img.as_raw();
+    let (r0, r1) = (&raw[y0 * w + x0..y0 * w + x0 + 2], &raw[(y0 + 1) * w + x0..(y0 + 1) * w + x0 + 2]);
+    let top = r0[0] as f64 * (1.0 - fx) + r0[1] as f64 * fx;
+    let bot = r1[0] as f64 * (1.0 - fx) + r1[1] as f64 * fx;
+    top * (1.0 - fy) + bot * fy
+}
+
 /// A line `n · p = d` with unit normal `n`.
 #[derive(Debug, Clone, Copy)]
 struct Line {
@@ -78,6 +92,7 @@ fn edge_points(img: &GrayImage, a: [f64; 2], b: [f64; 2], out: [f64; 2], cell_a:
     let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
     let e = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
     let mut pts = Vec::new();
+    let mut prof: Vec<f64> = Vec::new();
     let step = 0.5;
     let mut t = 0.0;
     while t <= len {
@@ -95,12 +110,28 @@ fn edge_points(img: &GrayImage, a: [f64; 2], b: [f64; 2], out: [f64; 2], cell_a:
         let reach = 0.7 * cell;
         let bins = ((2.0 * reach) / 0.125).ceil().max(8.0) as usize;
         let ds = 2.0 * reach / bins as f64;
-        let prof: Vec<f64> = (0..bins)
-            .map(|i| {
-                let s = -reach + (i as f64 + 0.5) * ds;
-                sample(img, base[0] + out[0] * s, base[1] + out[1] * s)
-            })
-            .collect();
+        let at = |i: usize| {
+            let s = -reach + (i as f64 + 0.5) * ds;
+            (base[0] + out[0] * s, base[1] + out[1] * s)
+        };
+        prof.clear();
+        // The sample points lie on a line, in order, so the first and the last
+        // bound them all (each coordinate is a monotone function of i). When both
+        // are inside [0, w − 1) × [0, h − 1), no clamp changes a coordinate and
+        // every bilinear neighbour exists: the same arithmetic without the clamps.
+        let ((fx, fy), (lx, ly)) = (at(0), at(bins - 1));
+        let (wl, hl) = (f64::from(img.width()) - 1.0, f64::from(img.height()) - 1.0);
+        if fx.min(lx) >= 0.0 && fx.max(lx) < wl && fy.min(ly) >= 0.0 && fy.max(ly) < hl {
+            prof.extend((0..bins).map(|i| {
+                let (x, y) = at(i);
+                sample_inside(img, x, y)
+            }));
+        } else {
+            prof.extend((0..bins).map(|i| {
+                let (x, y) = at(i);
+                sample(img, x, y)
+            }));
+        }
         // Plateau levels from the outer quarter at each end.
         let q = (bins / 6).max(1);
         let dark = prof[..q].iter().sum::<f64>() / q as f64;
@@ -182,6 +213,28 @@ pub fn refine_corners(img: &GrayImage, corners: &[[f64; 2]; 4], cells: f64) -> O
 mod tests {
     use super::*;
     use image::Luma;
+
+    #[test]
+    fn the_unclamped_sample_is_the_clamped_one_inside() {
+        let img = GrayImage::from_fn(37, 23, |x, y| Luma([((x * 53 + y * 29) % 256) as u8]));
+        let (mut state, mut n) = (0x9e37_79b9_7f4a_7c15u64, 0);
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let (u, v) = ((state >> 11) as f64 / (1u64 << 53) as f64, (state & 0xffff_ffff) as f64 / 4_294_967_296.0);
+            let (x, y) = (u * 36.0, v * 22.0);
+            if x < 36.0 && y < 22.0 {
+                assert_eq!(sample_inside(&img, x, y).to_bits(), sample(&img, x, y).to_bits(), "({x}, {y})");
+                n += 1;
+            }
+        }
+        // Integer coordinates and the last inside pixels.
+        for (x, y) in [(0.0, 0.0), (35.0, 21.0), (35.999_999, 21.999_999), (17.0, 0.5)] {
+            assert_eq!(sample_inside(&img, x, y).to_bits(), sample(&img, x, y).to_bits(), "({x}, {y})");
+        }
+        assert!(n > 19_000);
+    }
 
     #[test]
     fn line_fit_and_intersection() {
