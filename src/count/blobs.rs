@@ -26,7 +26,6 @@
 //! Must not: see ground truth, or decode labels (that is `labels`).
 
 use image::{GrayImage, Luma, Rgb, RgbImage};
-use imageproc::contrast::{threshold, ThresholdType};
 use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::point::Point;
 use imageproc::rect::Rect;
@@ -118,7 +117,9 @@ impl Steps<'_> {
     fn run(&self, win: Window, only: Option<usize>, keep: bool) -> Option<(Vec<Region>, Option<Images>)> {
         let (w, h) = (win.width(), win.height());
         let full = self.frame.dimensions();
-        let mut canvas = WindowMask { full, x0: win.x0, y0: win.y0, img: GrayImage::new(w, h) };
+        let pixels = w as usize * h as usize;
+        let window_image = || GrayImage::from_raw(w, h, filters::take(pixels)).expect("w × h pixels");
+        let mut canvas = WindowMask { full, x0: win.x0, y0: win.y0, img: window_image() };
         for (i, q) in self.quads.iter().enumerate() {
             let Some(pts) = q else { continue };
             // The fill stays inside the polygon's bounding box: skip those that miss the window.
@@ -133,13 +134,14 @@ impl Steps<'_> {
         let mask = canvas.img;
         let own = only.map(|i| (i + 1).min(255) as u8);
         if own.is_some() && masks_touch(&mask) {
+            filters::give(mask.into_raw());
             return None;
         }
         // (c) AND, (d) chroma (0 on the rack's paint), (e) threshold.
         let t = self.p.chroma_threshold.saturating_sub(1);
         let raw = self.frame.as_raw();
         let stride = full.0 as usize * 3;
-        let mut thr = GrayImage::new(w, h);
+        let mut thr = window_image();
         let (mut masked, mut gray) = if keep { (RgbImage::new(w, h), GrayImage::new(w, h)) } else { (RgbImage::new(0, 0), GrayImage::new(0, 0)) };
         // Flat-shaded frames repeat colours: remember the last paint test.
         let mut last: Option<([u8; 3], bool)> = None;
@@ -185,10 +187,20 @@ impl Steps<'_> {
         }
         // (f) blur, (g) closing, kept inside the mask (it must not bridge across a shelf board).
         // imageproc's gaussian_blur_f32 and close(LInf), bit for bit (`filters`).
+        // (Without panels, every window-sized buffer comes from and goes back to
+        // `filters::take`/`give`: no fresh pages per frame.)
         let blurred = if self.p.blur_sigma_px > 0.0 { filters::gaussian_blur(&thr, self.p.blur_sigma_px) } else { thr.clone() };
-        let mut closed = threshold(&blurred, 127, ThresholdType::Binary);
+        let (thr, mut closed, blurred) = if keep {
+            (Some(thr), blurred.clone(), Some(blurred))
+        } else {
+            filters::give(thr.into_raw());
+            (None, blurred, None)
+        };
+        // imageproc's `threshold(_, 127, Binary)`: 255 above 127, else 0.
+        closed.iter_mut().for_each(|p| *p = if *p > 127 { 255 } else { 0 });
         if self.k > 0 {
-            closed = filters::close_linf(&closed, self.k);
+            let done = filters::close_linf(&closed, self.k);
+            filters::give(std::mem::replace(&mut closed, done).into_raw());
         }
         let (cl, mk) = (closed.as_mut(), mask.as_raw());
         match own {
@@ -198,7 +210,14 @@ impl Steps<'_> {
         // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
         // In frame coordinates.
         let comps: Vec<Region> = filters::regions(&closed).into_iter().map(|r| r.shifted(win.x0, win.y0)).collect();
-        let images = keep.then_some(Images { mask, masked, gray, thr, blurred, closed });
+        let images = match (thr, blurred) {
+            (Some(thr), Some(blurred)) => Some(Images { mask, masked, gray, thr, blurred, closed }),
+            _ => {
+                filters::give(mask.into_raw());
+                filters::give(closed.into_raw());
+                None
+            }
+        };
         Some((comps, images))
     }
 }

@@ -31,6 +31,45 @@ use image::{GrayImage, Luma};
 use imageproc::drawing::{draw_line_segment_mut, Canvas};
 use imageproc::point::Point;
 
+thread_local! {
+    /// Buffers this thread gave back, for [`take`] to hand out again.
+    static SPARE: std::cell::RefCell<Vec<Vec<u8>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// At most this many spare buffers are kept per thread.
+const SPARE_KEPT: usize = 12;
+
+/// A zeroed buffer of `len` bytes, made from one this thread gave back
+/// ([`give`]) when it has one. The blob steps need a dozen window-sized
+/// buffers per compartment and frame; freshly allocated, the allocator returns
+/// them to the system between frames and every frame page-faults ~75 MB back
+/// in, which cost more than the steps' arithmetic.
+pub fn take(len: usize) -> Vec<u8> {
+    let reused = SPARE.with(|s| {
+        let mut s = s.borrow_mut();
+        // The smallest spare that holds `len`, else the largest (it grows).
+        let fit = (0..s.len()).filter(|&i| s[i].capacity() >= len).min_by_key(|&i| s[i].capacity());
+        let pick = fit.or_else(|| (0..s.len()).max_by_key(|&i| s[i].capacity()));
+        pick.map(|i| s.swap_remove(i))
+    });
+    let mut v = reused.unwrap_or_default();
+    v.clear();
+    v.resize(len, 0);
+    v
+}
+
+/// Give a buffer back for [`take`] (kept only if large, up to [`SPARE_KEPT`]).
+pub fn give(v: Vec<u8>) {
+    if v.capacity() >= 64 * 1024 {
+        SPARE.with(|s| {
+            let mut s = s.borrow_mut();
+            if s.len() < SPARE_KEPT {
+                s.push(v);
+            }
+        });
+    }
+}
+
 /// A mask image holding the window `[x0, x1) × [y0, y1)` of a `full`-sized
 /// frame, drawn on in frame coordinates: pixels outside the window are dropped.
 pub struct WindowMask {
@@ -203,7 +242,7 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
     let src = img.as_raw();
     let mut acc = vec![0.0f32; CHUNK];
     // Horizontal: each row with its end pixels repeated r times.
-    let mut mid = vec![0u8; w * h];
+    let mut mid = take(w * h);
     let mut padded = vec![0u8; w + 2 * r];
     for (row, out) in src.chunks_exact(w).zip(mid.chunks_exact_mut(w)) {
         padded[..r].fill(row[0]);
@@ -220,7 +259,7 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
         }
     }
     // Vertical: the horizontal result, rows beyond the ends repeated.
-    let mut out = vec![0u8; w * h];
+    let mut out = take(w * h);
     for (y, orow) in out.chunks_exact_mut(w).enumerate() {
         let row_of = |i: usize| (y + i).saturating_sub(r).min(h - 1);
         for (c, o) in orow.chunks_mut(CHUNK).enumerate() {
@@ -234,6 +273,7 @@ pub fn gaussian_blur(img: &GrayImage, sigma: f32) -> GrayImage {
             }
         }
     }
+    give(mid);
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
 }
 
@@ -253,7 +293,7 @@ fn or_shifted(src: &[u8], span: usize, dst: &mut [u8]) {
 fn any_within(set: &[u8], w: usize, h: usize, k: usize) -> Vec<u8> {
     let len = 2 * k + 1;
     // Along rows, in units of 1; down columns, in units of a row (w).
-    let mut rows = vec![0u8; w * h];
+    let mut rows = take(w * h);
     let (pw, mut a, mut b) = (w + 2 * k, vec![0u8; w + 2 * k], vec![0u8; w + 2 * k]);
     for (src, dst) in set.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
         a.fill(0);
@@ -268,17 +308,20 @@ fn any_within(set: &[u8], w: usize, h: usize, k: usize) -> Vec<u8> {
         or_shifted(&a, len - span, dst);
     }
     let ph = h + 2 * k;
-    let mut a = vec![0u8; ph * w];
+    let mut a = take(ph * w);
     a[k * w..(k + h) * w].copy_from_slice(&rows);
-    let mut b = vec![0u8; ph * w];
+    give(rows);
+    let mut b = take(ph * w);
     let mut span = 1;
     while 2 * span <= len {
         or_shifted(&a, span * w, &mut b[..(ph - span) * w]);
         std::mem::swap(&mut a, &mut b);
         span *= 2;
     }
-    let mut out = vec![0u8; w * h];
+    let mut out = take(w * h);
     or_shifted(&a, (len - span) * w, &mut out);
+    give(a);
+    give(b);
     out
 }
 
@@ -294,9 +337,15 @@ pub fn close_linf(img: &GrayImage, k: u8) -> GrayImage {
         // Dilation sets every pixel, then erosion clears every pixel.
         vec![0u8; w * h]
     } else {
-        let fg: Vec<u8> = img.as_raw().iter().map(|&v| u8::from(v != 0)).collect();
-        let background: Vec<u8> = any_within(&fg, w, h, usize::from(k)).into_iter().map(|d| 1 - d).collect();
-        any_within(&background, w, h, usize::from(k)).into_iter().map(|near_bg| if near_bg != 0 { 0 } else { 255 }).collect()
+        let mut fg = take(w * h);
+        fg.iter_mut().zip(img.as_raw()).for_each(|(f, &v)| *f = u8::from(v != 0));
+        let mut background = any_within(&fg, w, h, usize::from(k));
+        give(fg);
+        background.iter_mut().for_each(|d| *d = 1 - *d);
+        let mut out = any_within(&background, w, h, usize::from(k));
+        give(background);
+        out.iter_mut().for_each(|near_bg| *near_bg = if *near_bg != 0 { 0 } else { 255 });
+        out
     };
     GrayImage::from_raw(w as u32, h as u32, out).expect("the buffer is w × h")
 }
