@@ -46,15 +46,23 @@ pub fn reduced_gray(frame: &RgbImage, f: u32) -> GrayImage {
     out.par_chunks_mut(rw as usize).enumerate().for_each(|(ry, row)| {
         // Per full-resolution column and channel: the bytes summed over the
         // block's rows (plain widening adds over the interleaved row, which
-        // vectorise; at most f · 255, below 2³² for any frame that fits in
-        // memory: f ≤ height and f ≤ width), then per block
+        // vectorise: in u16 over up to 257 rows at a time, at most 257 · 255 =
+        // 65 535, then into u32, at most f · 255, below 2³² for any frame that
+        // fits in memory: f ≤ height and f ≤ width), then per block
         // 299 ΣR + 587 ΣG + 114 ΣB — the same integer as summing each pixel's
         // 299 R + 587 G + 114 B, since integer sums in any order are the same sums.
         let bytes = rw as usize * f as usize * 3;
-        let mut colsum = vec![0u32; bytes];
-        for y in ry * f as usize..(ry + 1) * f as usize {
-            for (a, &v) in colsum.iter_mut().zip(&raw[y * stride..y * stride + bytes]) {
-                *a = a.wrapping_add(u32::from(v));
+        let (mut colsum, mut part) = (vec![0u32; bytes], vec![0u16; bytes]);
+        let (first, end) = (ry * f as usize, (ry + 1) * f as usize);
+        for group in (first..end).step_by(257) {
+            part.fill(0);
+            for y in group..(group + 257).min(end) {
+                for (a, &v) in part.iter_mut().zip(&raw[y * stride..y * stride + bytes]) {
+                    *a = a.wrapping_add(u16::from(v));
+                }
+            }
+            for (c, &p) in colsum.iter_mut().zip(&part) {
+                *c = c.wrapping_add(u32::from(p));
             }
         }
         for (o, block) in row.iter_mut().zip(colsum.chunks_exact(3 * f as usize)) {
@@ -162,7 +170,7 @@ mod tests {
             state ^= state << 17;
             (state >> 24) as u8
         };
-        for (w, h, f) in [(203u32, 61u32, 4u32), (203, 61, 8), (37, 9, 2), (16, 16, 4)] {
+        for (w, h, f) in [(203u32, 61u32, 4u32), (203, 61, 8), (37, 9, 2), (16, 16, 4), (620, 530, 260)] {
             let frame = RgbImage::from_fn(w, h, |_, _| image::Rgb([next(), next(), next()]));
             let g = reduced_gray(&frame, f);
             let n = u64::from(f * f);
