@@ -33,7 +33,6 @@ use rayon::prelude::*;
 
 use super::filters::{self, Region, WindowMask};
 use super::{compartment_quad, CountParams, Homography, Panels, RackGeometry, SMALLEST_BOX_FRONT_M2};
-use crate::observe::aruco::for_each_rgb;
 
 /// What the blob counter found.
 pub struct BlobResult {
@@ -154,6 +153,7 @@ impl Steps<'_> {
             }
         };
         let mut chroma = vec![0u8; w as usize];
+        let mut triple = vec![0u8; 3 * w as usize];
         for y in 0..h {
             let src = &raw[(win.y0 + y) as usize * stride + win.x0 as usize * 3..][..w as usize * 3];
             let mrow = &mask.as_raw()[(y * w) as usize..][..w as usize];
@@ -162,8 +162,15 @@ impl Steps<'_> {
                 // The chroma inside the mask (0 outside), branch-free; then the
                 // paint test only where the chroma passes (e) — at or below the
                 // threshold a pixel is 0 in (e) whatever the paint test says.
-                chroma.copy_from_slice(mrow);
-                for_each_rgb(src, &mut chroma, |c, r, g, b| *c = if *c != 0 { r.max(g).max(b) - r.min(g).min(b) } else { 0 });
+                // Max − min of every run of three bytes of the interleaved row
+                // (contiguous, so it vectorises); a pixel's chroma is the run at 3x.
+                let n = src.len();
+                for (((o, &a), &b), &c) in triple.iter_mut().zip(&src[..n - 2]).zip(&src[1..n - 1]).zip(&src[2..]) {
+                    *o = a.max(b).max(c) - a.min(b).min(c);
+                }
+                for ((c, &m), &v) in chroma.iter_mut().zip(mrow).zip(triple.iter().step_by(3)) {
+                    *c = if m != 0 { v } else { 0 };
+                }
                 for ((tv, &c), px) in trow.iter_mut().zip(&chroma).zip(src.chunks_exact(3)) {
                     if c > t && !paint_at([px[0], px[1], px[2]]) {
                         *tv = 255;

@@ -504,6 +504,26 @@ mod tests {
     }
 
     #[test]
+    fn a_taken_buffer_is_zeroed_and_of_the_asked_length_whatever_was_given_back() {
+        give(vec![7u8; 300_000]);
+        give(vec![9u8; 100]); // too small to keep
+        let a = take(200_000);
+        assert_eq!(a.len(), 200_000);
+        assert!(a.iter().all(|&v| v == 0));
+        assert!(a.capacity() >= 300_000, "the spare was reused");
+        give(a);
+        // Larger than any spare: the largest grows.
+        let b = take(500_000);
+        assert_eq!((b.len(), b.iter().all(|&v| v == 0)), (500_000, true));
+        // More than SPARE_KEPT given back: the rest are dropped, nothing breaks.
+        for _ in 0..SPARE_KEPT + 3 {
+            give(vec![1u8; 70_000]);
+        }
+        assert_eq!(SPARE.with(|s| s.borrow().len()), SPARE_KEPT);
+        assert!(take(70_000).iter().all(|&v| v == 0));
+    }
+
+    #[test]
     fn the_polygon_fill_is_imageprocs_bit_for_bit_in_any_window() {
         let mut rng = SeedTree::new(5).stream("count/filters/test");
         let (fw, fh) = (90u32, 70u32);
