@@ -2,14 +2,16 @@
 //! (4000 × 3000, 90°, 1.5 m from the rack): the whole `count_rack` (marker,
 //! blob counter a–h and label counter), and its three parts on their own, to
 //! show where the time goes (`marker` = `count::marker::find_marker`, `labels`
-//! = `labels::read_labels_rgb`, the grey conversion of the rack face included;
+//! = `labels::read_labels_rgb`, the block contrast and window greys included;
 //! `marker_full_res` = the full-frame grey and detection the counter used before,
 //! for comparison). The frame (rack 22 of the inventory world, seed
 //! 2023) is rendered outside the timed closures. `two_frames_par` counts two
 //! racks' frames at once over rayon's pool (the machine's throughput on 2 cores).
 //!
-//! `cargo bench --profile dev --bench count -- --measurement-time 3 --sample-size 10`
-//! (the README's figures; the bench profile gives the same code a release build)
+//! `cargo bench --bench count -- --measurement-time 3 --sample-size 10` (the
+//! bench profile, a release build: the README's figures);
+//! `cargo bench --profile dev --bench count …` times the dev profile, whose
+//! integer-overflow checks cost about 10 % here.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rayon::prelude::*;

@@ -24,6 +24,9 @@
 //!   of the row above (4-connectivity) by union–find over runs; each
 //!   component's area, coordinate sums and bounding box, in the raster order of
 //!   its first pixel (imageproc's numbering).
+//! - Buffers: [`take`] and [`give`], a per-thread pool of window-sized buffers
+//!   the steps reuse from frame to frame (fresh ones cost more in page faults
+//!   than the steps' arithmetic).
 //!
 //! Must not: depend on anything but the image (no counter settings, no geometry).
 

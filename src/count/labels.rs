@@ -7,15 +7,17 @@
 //! Where rxing looks: not the whole face (a few megapixels, most of them box
 //! sides and shelving), but windows around the places a label can be. A printed
 //! label is ink next to paper: black modules on white, the strongest contrast in
-//! the scene. The face's grey is cut into [`BLOCK_PX`]-pixel blocks, a block whose
-//! darkest and brightest pixels differ by at least [`BLOCK_CONTRAST`] is a
-//! candidate (in the renderer's frames a label's paper and ink differ by more
+//! the scene. The face is cut into [`BLOCK_PX`]-pixel blocks, a block whose
+//! darkest and brightest grey pixels differ by at least [`BLOCK_CONTRAST`] is a
+//! candidate (from a colour frame without converting the face to grey: a block's
+//! channel ranges bound its grey range, and only blocks the bound lets through
+//! have their greys taken; in the renderer's frames a label's paper and ink differ by more
 //! than 100 even at the least light; other strong edges pass too and only cost a
 //! decode; a low-contrast photograph could fall below it), touching candidates are
 //! grouped, and each group's box is widened on every side (rxing wants the quiet
 //! zone and some surround) by 1.5 label heights ([`WIDENINGS`]); the windows
 //! (overlapping ones too: merged, stacked labels grow into windows of megapixels)
-//! are decoded in parallel (rayon). A window that read nothing
+//! are converted to grey and decoded in parallel (rayon). A window that read nothing
 //! is decoded again at the next widening (1, 2, then 3 label heights). Duplicates (one
 //! label read twice) are dropped as before.
 //!
