@@ -376,13 +376,8 @@ mod tests {
     #[test]
     fn block_contrast_from_colour_rows_is_the_grey_blocks_contrast() {
         // Flat stretches, noise, spikes and a ramp, at odd sizes (partial blocks).
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state >> 24
-        };
+        let mut rng = crate::rng::SeedTree::new(3).stream("count/labels/test");
+        let mut next = || crate::rng::below(&mut rng, 1 << 40);
         let (mut yes, mut no) = (0, 0);
         for (w, h) in [(203u32, 61u32), (5, 3), (64, 4), (1, 9)] {
             let img = RgbImage::from_fn(w, h, |x, y| {
