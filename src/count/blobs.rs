@@ -164,9 +164,10 @@ impl Steps<'_> {
                 // threshold a pixel is 0 in (e) whatever the paint test says.
                 // Max − min of every run of three bytes of the interleaved row
                 // (contiguous, so it vectorises); a pixel's chroma is the run at 3x.
-                let n = src.len();
-                for (((o, &a), &b), &c) in triple.iter_mut().zip(&src[..n - 2]).zip(&src[1..n - 1]).zip(&src[2..]) {
-                    *o = a.max(b).max(c) - a.min(b).min(c);
+                if let (Some(a), Some(b), Some(c)) = (src.get(..src.len().saturating_sub(2)), src.get(1..), src.get(2..)) {
+                    for (((o, &a), &b), &c) in triple.iter_mut().zip(a).zip(b).zip(c) {
+                        *o = a.max(b).max(c) - a.min(b).min(c);
+                    }
                 }
                 for ((c, &m), &v) in chroma.iter_mut().zip(mrow).zip(triple.iter().step_by(3)) {
                     *c = if m != 0 { v } else { 0 };
