@@ -27,7 +27,7 @@ use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
 use super::{Homography, LabelRead, RackGeometry};
-use crate::observe::aruco::{gray_px, to_gray_into};
+use crate::observe::aruco::{gray_px, to_gray_rect};
 use crate::observe::barcode::{read_codes, Code, LABEL_FORMAT};
 
 /// Side of the contrast blocks (px).
@@ -64,15 +64,6 @@ pub fn read_labels(gray: &GrayImage, geom: &RackGeometry, h: &Homography) -> Vec
 pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) -> Vec<LabelRead> {
     let Some((x0, y0, x1, y1)) = face_box(frame.width(), frame.height(), geom, h) else { return Vec::new() };
     let (fw, fh) = ((x1 - x0) as usize, (y1 - y0) as usize);
-    let grey_rows = |x: usize, y: usize, w: usize, rows: usize| -> Vec<u8> {
-        let (stride, raw) = (frame.width() as usize * 3, frame.as_raw());
-        let mut out = vec![0u8; w * rows];
-        for (r, o) in out.chunks_exact_mut(w.max(1)).enumerate() {
-            let at = (y0 as usize + y + r) * stride + (x0 as usize + x) * 3;
-            to_gray_into(&raw[at..at + w * 3], o);
-        }
-        out
-    };
     let (stride, raw) = (frame.width() as usize * 3, frame.as_raw());
     let bp = BLOCK_PX as usize;
     let hot: Vec<bool> = (0..fh.div_ceil(bp))
@@ -88,11 +79,8 @@ pub fn read_labels_rgb(frame: &RgbImage, geom: &RackGeometry, h: &Homography) ->
             block_row_hot_rgb(&rows, fw)
         })
         .collect();
-    let groups = group_blocks(&hot, fw.div_ceil(BLOCK_PX as usize), (fw as u32, fh as u32));
-    let grey_of = |r: [u32; 4]| {
-        let (w, rows) = ((r[2] - r[0]) as usize, (r[3] - r[1]) as usize);
-        GrayImage::from_raw(w as u32, rows as u32, grey_rows(r[0] as usize, r[1] as usize, w, rows)).expect("w × rows pixels")
-    };
+    let groups = group_blocks(&hot, fw.div_ceil(bp), (fw as u32, fh as u32));
+    let grey_of = |r: [u32; 4]| to_gray_rect(frame, x0 + r[0], y0 + r[1], r[2] - r[0], r[3] - r[1]);
     read_groups(&grey_of, (fw as u32, fh as u32), &groups, (x0, y0), geom, h, &WIDENINGS)
 }
 

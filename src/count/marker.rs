@@ -19,7 +19,7 @@
 use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 
-use crate::observe::aruco::{refine::refine_corners, to_gray, to_gray_into, Detector, DetectorParams};
+use crate::observe::aruco::{refine::refine_corners, to_gray, to_gray_rect, Detector, DetectorParams};
 
 /// Frames whose larger side is below this are searched at full resolution.
 pub const REDUCED_SIDE_PX: u32 = 1000;
@@ -120,15 +120,7 @@ fn find_reduced(frame: &RgbImage, marker_id: usize, f: u32, params: &DetectorPar
     if x1 <= x0 + 1 || y1 <= y0 + 1 {
         return None;
     }
-    // The crop's grey straight from the frame's rows (the values `to_gray` of a
-    // copied crop gives: the conversion is per pixel).
-    let (cw, stride) = ((x1 - x0) as usize, w as usize * 3);
-    let mut grey = vec![0u8; cw * (y1 - y0) as usize];
-    for (row, y) in grey.chunks_exact_mut(cw).zip(y0 as usize..) {
-        let at = y * stride + x0 as usize * 3;
-        to_gray_into(&frame.as_raw()[at..at + cw * 3], row);
-    }
-    let crop = GrayImage::from_raw(x1 - x0, y1 - y0, grey)?;
+    let crop = to_gray_rect(frame, x0, y0, x1 - x0, y1 - y0);
     let (ox, oy) = (f64::from(x0), f64::from(y0));
     let local = coarse.map(|p| [p[0] - ox, p[1] - oy]);
     let refined = refine_corners(&crop, &local, cells)?;

@@ -601,6 +601,19 @@ pub fn to_gray_into(rgb: &[u8], out: &mut [u8]) {
     for_each_rgb(rgb, out, |o, r, g, b| *o = gray_px(r, g, b));
 }
 
+/// [`to_gray`] of the `w × h` rectangle of `rgb` whose top-left pixel is
+/// (`x0`, `y0`), converted row by row from the frame (the values a copied crop's
+/// conversion gives, without the copy). The rectangle must lie inside the frame.
+pub fn to_gray_rect(rgb: &image::RgbImage, x0: u32, y0: u32, w: u32, h: u32) -> GrayImage {
+    let (stride, raw, cw) = (rgb.width() as usize * 3, rgb.as_raw(), w as usize);
+    let mut out = vec![0u8; cw * h as usize];
+    for (row, y) in out.chunks_exact_mut(cw.max(1)).zip(y0 as usize..) {
+        let at = y * stride + x0 as usize * 3;
+        to_gray_into(&raw[at..at + cw * 3], row);
+    }
+    GrayImage::from_raw(w, h, out).expect("w × h pixels")
+}
+
 /// `f(&mut out[x], r, g, b)` for each pixel `x` of the interleaved RGB row
 /// `rgb`, in blocks of 16 pixels de-interleaved first, so that `f`'s arithmetic
 /// runs on whole vectors (the grey conversions here and in `count::marker`).
@@ -930,6 +943,12 @@ mod tests {
             let g = to_gray(&img);
             assert_eq!(g.dimensions(), (w, h));
             assert!(img.enumerate_pixels().all(|(x, y, p)| g.get_pixel(x, y).0[0] == formula(p[0], p[1], p[2])));
+            // A rectangle's grey is the copied crop's grey: inside, at the far
+            // corner, one pixel, and the whole frame.
+            for (x0, y0, rw, rh) in [(1, 0, w - 1, h), (w / 2, h / 2, w - w / 2, h - h / 2), (w - 1, h - 1, 1, 1), (0, 0, w, h)] {
+                let crop = image::imageops::crop_imm(&img, x0, y0, rw, rh).to_image();
+                assert_eq!(to_gray_rect(&img, x0, y0, rw, rh), to_gray(&crop), "{w}×{h} rect ({x0}, {y0}) {rw}×{rh}");
+            }
         }
     }
 

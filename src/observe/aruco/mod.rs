@@ -25,5 +25,5 @@ mod hostile;
 #[cfg(test)]
 mod tests;
 
-pub use detect::{for_each_rgb, gray_px, perimeter, to_gray, to_gray_into, CornerRefinement, Detector, DetectorParams};
+pub use detect::{for_each_rgb, gray_px, perimeter, to_gray, to_gray_into, to_gray_rect, CornerRefinement, Detector, DetectorParams};
 pub use dictionary::Dictionary;
