@@ -28,26 +28,25 @@ fn sample(img: &GrayImage, x: f64, y: f64) -> f64 {
     // Clamped to ≥ 0 (a NaN stays NaN and casts to 0 either way): the cast's
     // truncation is the floor, without a libm call per sample.
     let (x0, y0) = (x as usize, y as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-    let raw = img.as_raw();
-    let p = |xx: usize, yy: usize| raw[yy * w + xx] as f64;
-    let top = p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx;
-    let bot = p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx;
-    top * (1.0 - fy) + bot * fy
+    bilinear(img, (x0, (x0 + 1).min(w - 1), x - x0 as f64), (y0, (y0 + 1).min(h - 1), y - y0 as f64))
 }
 
 /// [`sample`] at a point with 0 ≤ x < w − 1 and 0 ≤ y < h − 1 (the caller
 /// checks), where its clamps change nothing: the same value.
 #[inline(always)]
 fn sample_inside(img: &GrayImage, x: f64, y: f64) -> f64 {
-    let w = img.width() as usize;
     let (x0, y0) = (x as usize, y as usize);
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-    let raw = img.as_raw();
-    let (r0, r1) = (&raw[y0 * w + x0..y0 * w + x0 + 2], &raw[(y0 + 1) * w + x0..(y0 + 1) * w + x0 + 2]);
-    let top = r0[0] as f64 * (1.0 - fx) + r0[1] as f64 * fx;
-    let bot = r1[0] as f64 * (1.0 - fx) + r1[1] as f64 * fx;
+    bilinear(img, (x0, x0 + 1, x - x0 as f64), (y0, y0 + 1, y - y0 as f64))
+}
+
+/// The pixels at columns `x0`, `x1` and rows `y0`, `y1` weighted by the
+/// fractions `fx` and `fy`: each column pair along x, then the two rows along y.
+#[inline(always)]
+fn bilinear(img: &GrayImage, (x0, x1, fx): (usize, usize, f64), (y0, y1, fy): (usize, usize, f64)) -> f64 {
+    let (raw, w) = (img.as_raw(), img.width() as usize);
+    let p = |xx: usize, yy: usize| raw[yy * w + xx] as f64;
+    let top = p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx;
+    let bot = p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx;
     top * (1.0 - fy) + bot * fy
 }
 
@@ -217,12 +216,10 @@ mod tests {
     #[test]
     fn the_unclamped_sample_is_the_clamped_one_inside() {
         let img = GrayImage::from_fn(37, 23, |x, y| Luma([((x * 53 + y * 29) % 256) as u8]));
-        let (mut state, mut n) = (0x9e37_79b9_7f4a_7c15u64, 0);
+        let mut rng = crate::rng::SeedTree::new(17).stream("aruco/refine/test");
+        let mut n = 0;
         for _ in 0..20_000 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let (u, v) = ((state >> 11) as f64 / (1u64 << 53) as f64, (state & 0xffff_ffff) as f64 / 4_294_967_296.0);
+            let (u, v) = (crate::rng::uniform01(&mut rng), crate::rng::uniform01(&mut rng));
             let (x, y) = (u * 36.0, v * 22.0);
             if x < 36.0 && y < 22.0 {
                 assert_eq!(sample_inside(&img, x, y).to_bits(), sample(&img, x, y).to_bits(), "({x}, {y})");
