@@ -198,12 +198,15 @@ impl Steps<'_> {
         // (Without panels, every window-sized buffer comes from and goes back to
         // `filters::take`/`give`: no fresh pages per frame.)
         let blurred = if self.p.blur_sigma_px > 0.0 { filters::gaussian_blur(&thr, self.p.blur_sigma_px) } else { thr.clone() };
-        let (thr, mut closed, blurred) = if keep {
-            (Some(thr), blurred.clone(), Some(blurred))
+        // The panels keep the thresholded and blurred images; else the blur's
+        // output is thresholded in place.
+        let kept = if keep {
+            Some((thr, blurred.clone()))
         } else {
             filters::give(thr.into_raw());
-            (None, blurred, None)
+            None
         };
+        let mut closed = blurred;
         // imageproc's `threshold(_, 127, Binary)`: 255 above 127, else 0.
         closed.iter_mut().for_each(|p| *p = if *p > 127 { 255 } else { 0 });
         if self.k > 0 {
@@ -218,9 +221,9 @@ impl Steps<'_> {
         // (h) blobs: connected components of the closed image (= the dark blobs of its inverse).
         // In frame coordinates.
         let comps: Vec<Region> = filters::regions(&closed).into_iter().map(|r| r.shifted(win.x0, win.y0)).collect();
-        let images = match (thr, blurred) {
-            (Some(thr), Some(blurred)) => Some(Images { mask, masked, gray, thr, blurred, closed }),
-            _ => {
+        let images = match kept {
+            Some((thr, blurred)) => Some(Images { mask, masked, gray, thr, blurred, closed }),
+            None => {
                 filters::give(mask.into_raw());
                 filters::give(closed.into_raw());
                 None
